@@ -1,0 +1,148 @@
+# The robot's configuration: every tunable number lives here.
+# Units: metres, seconds, m/s; angles in degrees where the key ends in _deg.
+# An unknown key, a wrong type or an out-of-range value stops start-up with a
+# message naming the key. Select another file with --config PATH; override a
+# single value with --set key.sub=value (e.g. --set limits.max_speed=0.2).
+
+body:
+  radius: 0.325          # round footprint, 65 cm across
+  height: 1.35           # top of the collision band (the camera head sits at 1.15-1.35)
+  wheelbase: 0.235       # iRobot Create 2 wheel separation
+  bumper_arc_deg: 180.0  # the bumper covers the front half of the rim
+
+limits:
+  max_speed: 0.30           # m/s, as in the Jose paper
+  max_turn_rate_deg: 10.0   # deg/s, as in the Jose paper
+  max_accel: 0.5            # m/s^2
+  max_turn_accel_deg: 60.0  # deg/s^2
+  manual_speed: 0.25        # m/s for the page's Forward/Back buttons
+  manual_turn_rate_deg: 10.0
+  command_ttl: 0.35         # a held button renews its command every 0.1 s
+  stale_camera: 0.6         # s; older images stop autonomous motion
+  stale_base: 0.5           # s; an older base state stops all motion
+
+rig:
+  stereo:
+    # Reference camera of the L-shaped trinocular head. Level (no pitch) with
+    # the principal point high in the image, so it sees the floor from about
+    # 1 m ahead while vertical edges stay image columns.
+    camera:
+      width: 320
+      height: 240
+      fx: 160.0          # 90 deg horizontal field of view, like the Triclops
+      fy: 160.0
+      cx: 159.5
+      cy: 60.0           # horizon row
+      position: [0.15, 0.06, 1.15]
+      yaw_deg: 0.0
+      pitch_deg: 0.0
+    baseline_right: 0.12
+    baseline_top: 0.12
+  colour:
+    # Same column rays as the reference camera (same x, y, fx, cx), so colour
+    # pixels register with stereo columns; centred horizon to see faces.
+    width: 320
+    height: 240
+    fx: 160.0
+    fy: 160.0
+    cx: 159.5
+    cy: 119.5
+    position: [0.15, 0.06, 1.35]
+    yaw_deg: 0.0
+    pitch_deg: 0.0
+  tray:
+    width: 160
+    height: 120
+    fx: 110.0
+    fy: 110.0
+    cx: null
+    cy: null
+    position: [0.0, 0.0, 1.30]
+    yaw_deg: 0.0
+    pitch_deg: 90.0
+
+rates:
+  control_hz: 20.0
+  camera_hz: 10.0
+  ui_hz: 10.0
+  trajectory_keep: 4000
+
+sim:
+  world: hallway
+  start: null             # [x, y, theta_deg] overrides the world's start pose
+  seed: 0
+  physics_hz: 100.0
+  odom_noise_trans: 0.01  # 1 cm per metre of wheel travel (1 sigma)
+  odom_noise_rot: 0.01
+  image_noise: 2.0        # grey levels, 1 sigma
+  brightness_change: 0.0  # e.g. 0.2 for a +-20% slow lighting change
+  brightness_period: 60.0
+  battery_capacity_mah: 2696.0
+  battery_drain_ma: 400.0
+  battery_drive_ma: 600.0
+
+base:
+  kind: sim               # sim | create2 | create2-emulator
+  watchdog: 0.3           # s without a command -> wheels stop (every base)
+  create2:
+    port: /dev/ttyUSB0
+    baud: 115200
+    connect_timeout: 3.0
+    reconnect_min: 0.5
+    reconnect_max: 8.0
+
+cameras:
+  kind: sim               # sim | opencv
+  max_frame_age: 0.6
+  opencv:
+    stereo_layout: side_by_side
+    stereo_device: "0"
+    right_device: ""
+    colour_device: ""
+    tray_device: ""
+    calibration_left: calib/left.yaml
+    calibration_right: calib/right.yaml
+
+server:
+  host: 0.0.0.0
+  port: 8080
+  token: ""               # empty: a fresh random token is printed at start-up
+  image_scale: 1.0
+
+perception:
+  edges:
+    enabled: true
+    band_rows: 10         # 1 x 10 vertical averaging filter at the horizon (Mobi)
+    psf_sigma: 0.5        # px, lens blur of the step model (pixel box added on top)
+    min_contrast: 6.0     # grey levels
+    min_fit: 0.7          # R^2 of the blurred-step fit over the 5-pixel window
+    min_quality: 5.0      # goodness of fit x contrast, grey levels
+    noise: 0.7            # grey levels on the averaged line (2 / sqrt(10) in the sim)
+    sigma_floor: 0.03     # px, added in quadrature to the fitted localisation error
+    max_sigma: 0.5        # px; worse-localised edges are dropped
+    iterations: 4         # Gauss-Newton steps
+  edge_stereo:
+    max_disparity: 48.0
+  dense_stereo:
+    enabled: true
+    num_disparities: 64
+  radial_map:
+    min_height: 0.05
+
+mapping:
+  walls:
+    door_min_width: 0.6
+    door_max_width: 1.4
+  free_space:
+    resolution: 0.05
+  occupancy:
+    resolution: 0.05
+
+planning:
+  explore:
+    max_step: 1.0
+
+headless:
+  duration: 60.0
+  task: drive
+  truth_every: 5

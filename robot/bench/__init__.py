@@ -1,0 +1,1 @@
+"""robot/bench package."""

@@ -1,0 +1,447 @@
+"""The robot's one typed configuration tree, loaded from config.yaml.
+
+Every tunable number of the robot lives in config.yaml; these frozen
+dataclasses are its schema. Fields have no defaults on purpose: a key
+missing from the file is an error, as is an unknown key, a wrong type or a
+value out of range. Each error names the file and the dotted key.
+
+Units: metres, seconds, metres per second; angles in config.yaml are in
+degrees (fields ending in ``_deg``) and converted by the code that uses them.
+"""
+
+from __future__ import annotations
+
+import copy
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Literal
+
+import yaml
+
+from robot.core.configtool import build, set_dotted, spec, to_dict
+from robot.core.errors import ConfigError
+
+REPO_ROOT = Path(__file__).resolve().parents[2]
+DEFAULT_CONFIG_PATH = REPO_ROOT / "config.yaml"
+
+
+# --------------------------------------------------------------------------- body
+
+
+@dataclass(frozen=True)
+class BodyConfig:
+    """The round base and what it carries."""
+
+    radius: float = spec(gt=0.05, le=1.0)
+    """Radius of the round footprint, m."""
+    height: float = spec(gt=0.1, le=3.0)
+    """Height of the robot body (collision band top), m."""
+    wheelbase: float = spec(gt=0.05, le=1.0)
+    """Distance between the drive wheels, m."""
+    bumper_arc_deg: float = spec(gt=0.0, le=360.0)
+    """Angular extent of the front bumper, centred on +x, degrees."""
+
+
+@dataclass(frozen=True)
+class LimitsConfig:
+    """Speed limits and safety timeouts, enforced by the runtime's safety layer."""
+
+    max_speed: float = spec(gt=0.0, le=0.5)
+    """Translation speed limit, m/s (0.30 in the Jose paper)."""
+    max_turn_rate_deg: float = spec(gt=0.0, le=180.0)
+    """Rotation speed limit, deg/s (10 in the Jose paper)."""
+    max_accel: float = spec(gt=0.0, le=5.0)
+    """Translational acceleration limit, m/s^2."""
+    max_turn_accel_deg: float = spec(gt=0.0, le=720.0)
+    """Rotational acceleration limit, deg/s^2."""
+    manual_speed: float = spec(gt=0.0, le=0.5)
+    """Speed of a manual drive command from the page, m/s (clipped to max_speed)."""
+    manual_turn_rate_deg: float = spec(gt=0.0, le=180.0)
+    """Turn rate of a manual turn command, deg/s (clipped to max_turn_rate_deg)."""
+    command_ttl: float = spec(gt=0.0, le=5.0)
+    """A drive command expires after this long without renewal, s."""
+    stale_camera: float = spec(gt=0.0, le=10.0)
+    """Images older than this stop autonomous motion, s."""
+    stale_base: float = spec(gt=0.0, le=10.0)
+    """Base state older than this stops all motion, s."""
+
+
+# --------------------------------------------------------------------------- cameras
+
+
+@dataclass(frozen=True)
+class CameraConfig:
+    """One pinhole camera and its mount on the robot."""
+
+    width: int = spec(gt=0, le=4096)
+    """Image width, pixels."""
+    height: int = spec(gt=0, le=4096)
+    """Image height, pixels."""
+    fx: float = spec(gt=0.0)
+    """Focal length, pixels."""
+    fy: float = spec(gt=0.0)
+    """Focal length, pixels."""
+    cx: float | None = spec()
+    """Principal point column, pixels; null = image centre."""
+    cy: float | None = spec()
+    """Principal point row, pixels; null = image centre. A level camera with a
+    small cy looks down without tilting, so vertical edges stay vertical."""
+    position: tuple[float, float, float] = spec()
+    """Optical centre in the robot frame (x forward, y left, z up), m."""
+    yaw_deg: float = spec(ge=-180.0, le=180.0)
+    """Viewing direction from robot +x, degrees, counter-clockwise."""
+    pitch_deg: float = spec(ge=-90.0, le=90.0)
+    """Downward tilt, degrees (the simulator renders level cameras only)."""
+
+
+@dataclass(frozen=True)
+class StereoHeadConfig:
+    """The trinocular L-shaped head: reference camera plus right and top."""
+
+    camera: CameraConfig
+    """Reference camera; right and top share its intrinsics and orientation."""
+    baseline_right: float = spec(gt=0.0, le=1.0)
+    """Reference-to-right camera distance, m."""
+    baseline_top: float = spec(ge=0.0, le=1.0)
+    """Reference-to-top camera distance, m; 0 = a two-camera head."""
+
+
+@dataclass(frozen=True)
+class RigConfig:
+    """Every camera on the robot."""
+
+    stereo: StereoHeadConfig
+    colour: CameraConfig
+    """Colour camera used to find people."""
+    tray: CameraConfig
+    """Camera looking down at the food tray (its mount is not used)."""
+
+
+# --------------------------------------------------------------------------- timing
+
+
+@dataclass(frozen=True)
+class RatesConfig:
+    """Loop rates of the runtime."""
+
+    control_hz: float = spec(gt=0.0, le=200.0)
+    """Runtime tick rate: base read, safety, command, Hz."""
+    camera_hz: float = spec(gt=0.0, le=60.0)
+    """Sensor set rate (stereo + colour + tray), Hz."""
+    ui_hz: float = spec(gt=0.0, le=60.0)
+    """Web page render tick, Hz."""
+    trajectory_keep: int = spec(gt=1)
+    """Number of trajectory points kept for display."""
+
+
+# --------------------------------------------------------------------------- simulator
+
+
+@dataclass(frozen=True)
+class SimConfig:
+    """The built-in simulator."""
+
+    world: str
+    """World name (hallway, office, reception), a world YAML path or a
+    ROS map_server map.yaml path."""
+    start: tuple[float, float, float] | None = spec()
+    """Start pose (x m, y m, theta deg) overriding the world's; null = the world's."""
+    seed: int = spec(ge=0)
+    """Seed of the run's random generator (same seed, same run)."""
+    physics_hz: float = spec(gt=0.0, le=2000.0)
+    """Kinematics integration rate, Hz."""
+    odom_noise_trans: float = spec(ge=0.0, le=0.5)
+    """Wheel-odometry noise, standard deviation per metre of wheel travel (fraction)."""
+    odom_noise_rot: float = spec(ge=0.0, le=0.5)
+    """Extra heading noise, rad per rad of rotation (fraction)."""
+    image_noise: float = spec(ge=0.0, le=50.0)
+    """Standard deviation of additive image noise, grey levels."""
+    brightness_change: float = spec(ge=0.0, le=1.0)
+    """Amplitude of a slow global brightness change (fraction of grey level)."""
+    brightness_period: float = spec(gt=0.0)
+    """Period of the brightness change, s."""
+    battery_capacity_mah: float = spec(gt=0.0)
+    """Simulated battery capacity, mAh."""
+    battery_drain_ma: float = spec(ge=0.0)
+    """Idle battery drain, mA."""
+    battery_drive_ma: float = spec(ge=0.0)
+    """Extra drain at full speed, mA."""
+
+
+# --------------------------------------------------------------------------- hardware
+
+
+@dataclass(frozen=True)
+class Create2Config:
+    """iRobot Create 2 over a serial port."""
+
+    port: str
+    """Device path or pyserial URL (e.g. /dev/ttyUSB0, socket://host:port)."""
+    baud: int = spec(gt=0)
+    """Serial baud rate (115200 for a Create 2)."""
+    connect_timeout: float = spec(gt=0.0, le=30.0)
+    """Time allowed for the OI to report the expected mode, s."""
+    reconnect_min: float = spec(gt=0.0)
+    """First reconnect delay after a disconnect, s (doubles each try)."""
+    reconnect_max: float = spec(gt=0.0)
+    """Longest reconnect delay, s."""
+
+
+@dataclass(frozen=True)
+class BaseConfig:
+    """Which mobile base drives the robot."""
+
+    kind: Literal["sim", "create2", "create2-emulator"]
+    """sim: the built-in simulator; create2: a real base on create2.port;
+    create2-emulator: the serial driver against an emulated base on a pty."""
+    watchdog: float = spec(gt=0.0, le=5.0)
+    """Every base stops its wheels when no command arrived for this long, s
+    (a Create 2 would otherwise drive on forever)."""
+    create2: Create2Config
+
+
+@dataclass(frozen=True)
+class OpenCVCamerasConfig:
+    """Real cameras through OpenCV VideoCapture."""
+
+    stereo_layout: Literal["side_by_side", "two_devices"]
+    """side_by_side: one device delivers left|right in one wide frame."""
+    stereo_device: str
+    """Device index or path of the stereo (or left) camera."""
+    right_device: str
+    """Device of the right camera when stereo_layout is two_devices."""
+    colour_device: str
+    """Device of the colour camera; empty = use the left stereo image."""
+    tray_device: str
+    """Device of the tray camera; empty = none."""
+    calibration_left: str
+    """camera_info YAML of the left (reference) camera."""
+    calibration_right: str
+    """camera_info YAML of the right camera."""
+
+
+@dataclass(frozen=True)
+class CamerasConfig:
+    """Where images come from."""
+
+    kind: Literal["sim", "opencv"]
+    max_frame_age: float = spec(gt=0.0, le=10.0)
+    """Frames older than this are stale and stop motion, s."""
+    opencv: OpenCVCamerasConfig
+
+
+# --------------------------------------------------------------------------- web
+
+
+@dataclass(frozen=True)
+class ServerConfig:
+    """The Viser web server."""
+
+    host: str
+    """Bind address (0.0.0.0 to reach the page from a laptop)."""
+    port: int = spec(ge=0, le=65535)
+    """Port; 0 picks a free one."""
+    token: str
+    """Control token; empty = a fresh random token printed at start-up."""
+    image_scale: float = spec(gt=0.0, le=4.0)
+    """Display scale of camera images on the page."""
+
+
+# --------------------------------------------------------------------------- perception
+
+
+@dataclass(frozen=True)
+class EdgeConfig:
+    """Vertical edge detector along the horizon (Mobi)."""
+
+    enabled: bool
+    """Run the edge pipeline (edges, edge stereo, wall model, free space)."""
+    band_rows: int = spec(ge=1, le=64)
+    """Rows of the vertical averaging filter centred on the horizon, pixels (Mobi: 10)."""
+    psf_sigma: float = spec(ge=0.05, le=5.0)
+    """Gaussian blur of the lens before pixel integration in the step model, pixels."""
+    min_contrast: float = spec(gt=0.0, le=255.0)
+    """Smallest grey-level step accepted as an edge, grey levels (0-255)."""
+    min_fit: float = spec(ge=0.0, le=1.0)
+    """Smallest goodness of fit (R^2 of the blurred-step model over 5 pixels), 0..1."""
+    min_quality: float = spec(ge=0.0, le=255.0)
+    """Smallest quality (goodness of fit x contrast) kept, grey levels."""
+    noise: float = spec(gt=0.0, le=50.0)
+    """Expected noise of the averaged line, grey levels (1 sigma); floor of the
+    residual used for the localisation error."""
+    sigma_floor: float = spec(ge=0.0, le=2.0)
+    """Model-limited localisation error added in quadrature, pixels (1 sigma)."""
+    max_sigma: float = spec(gt=0.0, le=5.0)
+    """Edges with a larger estimated localisation error are dropped, pixels."""
+    iterations: int = spec(ge=1, le=20)
+    """Gauss-Newton iterations of the step fit."""
+
+
+@dataclass(frozen=True)
+class EdgeStereoConfig:
+    """Edge stereo matcher (Mobi)."""
+
+    max_disparity: float = spec(gt=0.0)
+    """Largest disparity searched, pixels."""
+
+
+@dataclass(frozen=True)
+class DenseStereoConfig:
+    """Dense multi-baseline stereo (Jose's Triclops, after Okutomi and Kanade)."""
+
+    enabled: bool
+    """Run dense stereo, the radial map and the occupancy grid."""
+    num_disparities: int = spec(gt=0, le=256)
+    """Disparities searched, 0 .. num_disparities - 1, pixels."""
+
+
+@dataclass(frozen=True)
+class RadialMapConfig:
+    """Per-column nearest obstacle from the disparity image."""
+
+    min_height: float = spec(ge=0.0)
+    """Points below this height are floor, not obstacles, m."""
+
+
+@dataclass(frozen=True)
+class PerceptionConfig:
+    edges: EdgeConfig
+    edge_stereo: EdgeStereoConfig
+    dense_stereo: DenseStereoConfig
+    radial_map: RadialMapConfig
+
+
+# --------------------------------------------------------------------------- mapping
+
+
+@dataclass(frozen=True)
+class WallModelConfig:
+    """Wall spines, walls and doors from edge matches (Mobi)."""
+
+    door_min_width: float = spec(gt=0.0)
+    """Narrowest door, m (Mobi: 0.6)."""
+    door_max_width: float = spec(gt=0.0)
+    """Widest door, m (Mobi: 1.4)."""
+
+
+@dataclass(frozen=True)
+class FreeSpaceConfig:
+    """Visual free space from edge matches (Mobi)."""
+
+    resolution: float = spec(gt=0.0, le=1.0)
+    """Cell size of the merged free-space raster, m."""
+
+
+@dataclass(frozen=True)
+class OccupancyConfig:
+    """Occupancy grid from radial maps (Jose)."""
+
+    resolution: float = spec(gt=0.0, le=1.0)
+    """Cell size, m (default 5 cm)."""
+
+
+@dataclass(frozen=True)
+class MappingConfig:
+    walls: WallModelConfig
+    free_space: FreeSpaceConfig
+    occupancy: OccupancyConfig
+
+
+# --------------------------------------------------------------------------- planning
+
+
+@dataclass(frozen=True)
+class ExploreConfig:
+    """Exploration planner (Mobi, plus frontier preference)."""
+
+    max_step: float = spec(gt=0.0)
+    """Longest single move, m."""
+
+
+@dataclass(frozen=True)
+class PlanningConfig:
+    explore: ExploreConfig
+
+
+# --------------------------------------------------------------------------- headless
+
+
+@dataclass(frozen=True)
+class HeadlessConfig:
+    """Headless runs and their report."""
+
+    duration: float = spec(gt=0.0)
+    """Default simulated duration of a headless run, s."""
+    task: Literal["drive", "explore", "idle"]
+    """Default task of a headless run."""
+    truth_every: int = spec(ge=1)
+    """Evaluate against ground truth every N sensor sets."""
+
+
+@dataclass(frozen=True)
+class Config:
+    """The whole robot."""
+
+    body: BodyConfig
+    limits: LimitsConfig
+    rig: RigConfig
+    rates: RatesConfig
+    sim: SimConfig
+    base: BaseConfig
+    cameras: CamerasConfig
+    server: ServerConfig
+    perception: PerceptionConfig
+    mapping: MappingConfig
+    planning: PlanningConfig
+    headless: HeadlessConfig
+
+
+def load_config(
+    path: str | Path | None = None, overrides: dict[str, Any] | None = None
+) -> Config:
+    """Load and check config.yaml (or ``path``), then apply dotted overrides.
+
+    ``overrides`` maps dotted keys to values, e.g. ``{"sim.seed": 3}``; they
+    are checked exactly like keys in the file.
+    """
+    p = Path(path) if path is not None else DEFAULT_CONFIG_PATH
+    data = read_config_data(p)
+    if overrides:
+        data = copy.deepcopy(data)
+        for key, value in overrides.items():
+            set_dotted(data, key, value)
+    return build(Config, data, str(p))
+
+
+def read_config_data(path: Path) -> dict[str, Any]:
+    """Parse a config YAML file into plain data, with file-naming errors."""
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise ConfigError(path, "", f"cannot read: {exc.strerror or exc}") from None
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f"line {mark.line + 1}" if mark is not None else ""
+        raise ConfigError(path, where, f"not valid YAML: {getattr(exc, 'problem', exc)}") from None
+    if not isinstance(data, dict):
+        raise ConfigError(path, "", "expected a mapping of sections at the top level")
+    return data
+
+
+def parse_override(text: str) -> tuple[str, Any]:
+    """Parse a ``--set key=value`` option; the value is read as YAML."""
+    if "=" not in text:
+        raise ConfigError("command line", text, "expected KEY=VALUE")
+    key, raw = text.split("=", 1)
+    try:
+        value = yaml.safe_load(raw)
+    except yaml.YAMLError:
+        value = raw
+    return key.strip(), value
+
+
+def config_as_dict(cfg: Config) -> dict[str, Any]:
+    """The config as plain data (for reports and display)."""
+    return to_dict(cfg)

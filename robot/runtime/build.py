@@ -1,0 +1,152 @@
+"""Assemble a Robot from the config: simulator or hardware, stages, tasks.
+
+This is the one place that knows which concrete base and camera source a
+config asks for. Everything above it (the headless runner, the web app)
+gets an :class:`Assembly` and talks to the Robot through its interfaces.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from robot.core.camera import Rig
+from robot.core.config import Config
+from robot.core.geometry import SE2
+from robot.core.interfaces import Base, CameraSource
+from robot.runtime.pipeline import Pipeline
+from robot.runtime.robot import Robot, TaskFactory
+from robot.runtime.tasks import ScriptedDrive, default_drive_script
+from robot.sim.world import World
+
+
+@dataclass
+class Assembly:
+    """A built robot and what the layers above may need to show it."""
+
+    robot: Robot
+    config: Config
+    rig: Rig
+    world: World | None
+    """The simulator's world (ground truth, for display); None on hardware."""
+    simulated_time: bool
+    """True: robot time is simulated (can run faster than real time)."""
+    extras: dict[str, Any] = field(default_factory=dict)
+    """Implementation objects for evaluation (e.g. 'sim_base', 'sim_cameras')."""
+
+    def close(self) -> None:
+        self.robot.close()
+        closer = self.extras.get("close")
+        if closer is not None:
+            closer()
+
+
+class _SimTruth:
+    """Ground truth of the simulator, for the Snapshot and the report."""
+
+    def __init__(self, sim_base: Any, cameras: Any) -> None:
+        self._base = sim_base
+        self._cameras = cameras
+
+    def true_pose(self) -> SE2:
+        return self._base.true_pose
+
+    def true_distance_m(self) -> float:
+        return float(self._base.true_distance_m)
+
+    def contacts(self) -> int:
+        return int(self._base.contacts)
+
+    def refill_tray(self) -> None:
+        tray = getattr(self._cameras, "tray", None)
+        if tray is not None:
+            tray.refill()
+
+
+def _parse_start(config: Config) -> SE2 | None:
+    if config.sim.start is None:
+        return None
+    x, y, theta_deg = config.sim.start
+    return SE2(x, y, math.radians(theta_deg))
+
+
+def build_pipeline(config: Config, rig: Rig) -> Pipeline:
+    """The stages enabled in config.yaml, in data-flow order."""
+    from robot.runtime.stages import make_stages
+
+    return Pipeline(make_stages(config, rig))
+
+
+def build(config: Config, *, world: World | None = None) -> Assembly:
+    """Build the robot that ``config`` describes."""
+    from robot.sim.worldfile import load_world
+
+    rig = Rig.from_config(config.rig)
+    seeds = np.random.SeedSequence(config.sim.seed).spawn(4)
+    rng_base, rng_cams, rng_tasks, _rng_stages = (np.random.default_rng(s) for s in seeds)
+    kind = config.base.kind
+    extras: dict[str, Any] = {}
+
+    if world is None and (kind != "create2" or config.cameras.kind == "sim"):
+        world = load_world(config.sim.world, start=_parse_start(config))
+
+    base: Base
+    cameras: CameraSource
+    truth = None
+    if kind == "sim":
+        from robot.sim.base import SimBase
+        from robot.sim.cameras import SimCameras
+        from robot.sim.tray import Tray
+
+        assert world is not None
+        sim_base = SimBase(config, world, rng_base)
+        tray = Tray.full(rng_cams)
+        cameras = SimCameras(config, world, lambda: sim_base.true_pose, rng_cams, tray=tray)
+        base = sim_base
+        truth = _SimTruth(sim_base, cameras)
+        extras.update(sim_base=sim_base, sim_cameras=cameras)
+        simulated = True
+    elif kind == "create2-emulator":
+        from robot.hardware.emulated_world import build_emulated
+
+        assert world is not None
+        base, cameras, emu_extras = build_emulated(config, world, rng_base, rng_cams)
+        extras.update(emu_extras)
+        simulated = False
+    else:
+        from robot.hardware.create2 import Create2Base
+
+        base = Create2Base(config)
+        if config.cameras.kind == "opencv":
+            from robot.hardware.cameras import OpenCVCameras
+
+            cameras = OpenCVCameras(config)
+        else:
+            raise ValueError(
+                "config.yaml: cameras.kind: 'sim' cameras need a simulated base "
+                "(base.kind sim or create2-emulator); use cameras.kind: opencv with a real base"
+            )
+        world = None
+        simulated = False
+
+    def drive_task() -> ScriptedDrive:
+        return ScriptedDrive(
+            default_drive_script(config),
+            np.random.default_rng(rng_tasks.integers(2**63)),
+            backoff_speed=0.5 * config.limits.max_speed,
+            turn_rate=math.radians(config.limits.max_turn_rate_deg),
+        )
+
+    tasks: dict[str, TaskFactory] = {"drive": drive_task}
+    robot = Robot(
+        config,
+        base,
+        cameras,
+        pipeline=build_pipeline(config, rig),
+        tasks=tasks,
+        truth=truth,
+    )
+    return Assembly(robot, config, rig, world, simulated, extras)

@@ -1,0 +1,27 @@
+"""Shared fixtures: the default config and the shared real-data folder."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import pytest
+
+from robot.core.config import Config, load_config
+
+REPO = Path(__file__).resolve().parents[1]
+SHARED_DATA = Path(os.environ.get("ROBOT_SHARED_DATA", REPO.parent / "shared" / "data"))
+
+
+@pytest.fixture(scope="session")
+def config() -> Config:
+    """The repository's config.yaml, loaded and checked."""
+    return load_config()
+
+
+@pytest.fixture(scope="session")
+def shared_data() -> Path:
+    """The ../shared/data folder of real images; skips the test when absent."""
+    if not SHARED_DATA.is_dir():
+        pytest.skip(f"real data folder not found at {SHARED_DATA} (set ROBOT_SHARED_DATA)")
+    return SHARED_DATA
