@@ -9,6 +9,7 @@ body:
   height: 1.35           # top of the collision band (the camera head sits at 1.15-1.35)
   wheelbase: 0.235       # iRobot Create 2 wheel separation
   bumper_arc_deg: 180.0  # the bumper covers the front half of the rim
+  bumper_centre_deg: 20.0  # contacts within +-10 deg of ahead press both switches
 
 limits:
   max_speed: 0.30           # m/s, as in the Jose paper
@@ -17,7 +18,7 @@ limits:
   max_turn_accel_deg: 60.0  # deg/s^2
   manual_speed: 0.25        # m/s for the page's Forward/Back buttons
   manual_turn_rate_deg: 10.0
-  command_ttl: 0.35         # a held button renews its command every 0.1 s
+  command_ttl: 0.5          # a held button renews its command every 0.1 s; slack for slow browsers
   stale_camera: 0.6         # s; older images stop autonomous motion
   stale_base: 0.5           # s; an older base state stops all motion
 
@@ -77,9 +78,12 @@ sim:
   image_noise: 2.0        # grey levels, 1 sigma
   brightness_change: 0.0  # e.g. 0.2 for a +-20% slow lighting change
   brightness_period: 60.0
+  texel_size: 0.01        # renderer texture resolution, m per texel
   battery_capacity_mah: 2696.0
   battery_drain_ma: 400.0
   battery_drive_ma: 600.0
+  battery_full_mv: 16800.0
+  battery_empty_mv: 13200.0
 
 base:
   kind: sim               # sim | create2 | create2-emulator
@@ -90,6 +94,8 @@ base:
     connect_timeout: 3.0
     reconnect_min: 0.5
     reconnect_max: 8.0
+    link_timeout: 0.5       # s without a good sensor frame -> link down
+    velocity_window: 0.1    # s of encoder history for the measured speeds
 
 cameras:
   kind: sim               # sim | opencv
@@ -102,32 +108,73 @@ cameras:
     tray_device: ""
     calibration_left: calib/left.yaml
     calibration_right: calib/right.yaml
+    baseline_tolerance: 0.02  # calibrated vs rig.stereo.baseline_right (fraction)
+    max_pair_skew: 0.03       # s, two_devices only
+    reopen_interval: 1.0      # s between reopen attempts of a silent camera
 
 server:
   host: 0.0.0.0
   port: 8080
   token: ""               # empty: a fresh random token is printed at start-up
   image_scale: 1.0
+  image_hz: 5.0           # camera images on the page refresh at most this often
+  jpeg_quality: 80
 
 perception:
   edges:
     enabled: true
     band_rows: 10         # 1 x 10 vertical averaging filter at the horizon (Mobi)
-    psf_sigma: 0.5        # px, lens blur of the step model (pixel box added on top)
+    psf_sigma: 0.2        # px, lens blur of the step model (pixel box on top); sim renders sharp, a real lens ~0.5
     min_contrast: 6.0     # grey levels
     min_fit: 0.7          # R^2 of the blurred-step fit over the 5-pixel window
     min_quality: 5.0      # goodness of fit x contrast, grey levels
+    min_step_gain: 0.0    # step vs ramp residual ratio; 0 = off (2 trades 40% of real-image matches for precision)
     noise: 0.7            # grey levels on the averaged line (2 / sqrt(10) in the sim)
     sigma_floor: 0.03     # px, added in quadrature to the fitted localisation error
     max_sigma: 0.5        # px; worse-localised edges are dropped
-    iterations: 4         # Gauss-Newton steps
+    iterations: 2         # Gauss-Newton steps (converged to < 0.01 px)
   edge_stereo:
-    max_disparity: 48.0
+    max_disparity: 48.0   # px: 0.4 m with fx 160 and a 12 cm baseline
+    min_disparity: 0.3    # px: 64 m
+    grey_tolerance: 10.0  # grey levels
+    flat_std: 2.0         # grey levels (about 3x the averaged line noise)
+    bins: 12
+    edge_margin: 1.5      # px
+    curve_halfwidth: 6.0  # px
+    side_min: 0.5
+    curve_min: 0.7
+    occlusion_weight: 0.6
+    link_min: 0.4
+    skip_cost: 0.25
+    min_score: 0.75
+    order_factor: 0.85
+    occlusion_tolerance: 1.0  # px of disparity
+    confidence_scale: 0.5
+    min_confidence: 0.8
+    ambiguity_ratio: 0.8
   dense_stereo:
     enabled: true
     num_disparities: 64
+    window: 3                 # SAD window, px
+    intensity_truncation: 20  # grey levels
+    gradient_cap: 15          # Sobel clip, grey levels (0 = grey only)
+    p1: 150                   # SGM penalties per camera pair, cost units
+    p2: 600
+    uniqueness: 5             # percent
+    lr_max_diff: 1            # px
+    texture_threshold: 0.8    # grey levels per px (image noise alone gives ~0.7 at sigma 2)
+    texture_window: 21        # px
+    texture_confidence: 0.3   # low-texture pixels need this confidence (0..1)
+    speckle_size: 100         # px
+    speckle_range: 2.0        # px
+    subpixel: equiangular     # parabola | equiangular
+    strips: 2                 # matched in parallel (2 cores)
+    strip_overlap: 24         # rows
   radial_map:
     min_height: 0.05
+    disparity_noise: 0.3      # px
+    min_pixels: 4             # robust column maximum
+    max_range: 6.0            # m (disparity 3.2 px with the default head)
 
 mapping:
   walls:

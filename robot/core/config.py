@@ -40,6 +40,9 @@ class BodyConfig:
     """Distance between the drive wheels, m."""
     bumper_arc_deg: float = spec(gt=0.0, le=360.0)
     """Angular extent of the front bumper, centred on +x, degrees."""
+    bumper_centre_deg: float = spec(ge=0.0, le=360.0)
+    """Central part of the bumper arc where a contact presses both the left and
+    the right switch (a head-on hit), centred on +x, degrees (<= bumper_arc_deg)."""
 
 
 @dataclass(frozen=True)
@@ -151,21 +154,31 @@ class SimConfig:
     physics_hz: float = spec(gt=0.0, le=2000.0)
     """Kinematics integration rate, Hz."""
     odom_noise_trans: float = spec(ge=0.0, le=0.5)
-    """Wheel-odometry noise, standard deviation per metre of wheel travel (fraction)."""
+    """Wheel-odometry noise of each wheel, standard deviation after 1 m of that
+    wheel's travel, m per m (fraction). The error is a random walk: after a
+    travel d its standard deviation is odom_noise_trans * sqrt(d * 1 m)."""
     odom_noise_rot: float = spec(ge=0.0, le=0.5)
-    """Extra heading noise, rad per rad of rotation (fraction)."""
+    """Extra heading noise of the odometry, standard deviation after 1 rad of
+    true rotation, rad per rad (fraction); also a random walk in the rotation."""
     image_noise: float = spec(ge=0.0, le=50.0)
     """Standard deviation of additive image noise, grey levels."""
     brightness_change: float = spec(ge=0.0, le=1.0)
     """Amplitude of a slow global brightness change (fraction of grey level)."""
     brightness_period: float = spec(gt=0.0)
     """Period of the brightness change, s."""
+    texel_size: float = spec(ge=0.002, le=0.05)
+    """Renderer texture resolution, m per texel (0.01: sharp down to 0.5 m
+    from a wall; larger saves memory and start-up time)."""
     battery_capacity_mah: float = spec(gt=0.0)
     """Simulated battery capacity, mAh."""
     battery_drain_ma: float = spec(ge=0.0)
     """Idle battery drain, mA."""
     battery_drive_ma: float = spec(ge=0.0)
-    """Extra drain at full speed, mA."""
+    """Extra drain at full speed, mA (scaled by speed / limits.max_speed)."""
+    battery_full_mv: float = spec(gt=0.0, le=30000.0)
+    """Battery voltage when full, mV (a Create 2 pack: about 16800)."""
+    battery_empty_mv: float = spec(gt=0.0, le=30000.0)
+    """Battery voltage when empty, mV (linear in the charge in between)."""
 
 
 # --------------------------------------------------------------------------- hardware
@@ -182,9 +195,15 @@ class Create2Config:
     connect_timeout: float = spec(gt=0.0, le=30.0)
     """Time allowed for the OI to report the expected mode, s."""
     reconnect_min: float = spec(gt=0.0)
-    """First reconnect delay after a disconnect, s (doubles each try)."""
+    """First reconnect delay after a disconnect, s (doubles each try); also the
+    spacing of attempts to re-enter Safe once the cause of a drop to Passive is gone."""
     reconnect_max: float = spec(gt=0.0)
     """Longest reconnect delay, s."""
+    link_timeout: float = spec(ge=0.05, le=10.0)
+    """No good sensor frame for this long means the link is down, s (the OI
+    streams every 0.015 s); the driver then reconnects."""
+    velocity_window: float = spec(ge=0.015, le=2.0)
+    """Measured speeds are taken over this much encoder history, s."""
 
 
 @dataclass(frozen=True)
@@ -218,6 +237,13 @@ class OpenCVCamerasConfig:
     """camera_info YAML of the left (reference) camera."""
     calibration_right: str
     """camera_info YAML of the right camera."""
+    baseline_tolerance: float = spec(gt=0.0, le=0.5)
+    """Largest relative difference between the calibrated baseline and
+    rig.stereo.baseline_right accepted at start-up (fraction, 0.02 = 2%)."""
+    max_pair_skew: float = spec(gt=0.0, le=1.0)
+    """two_devices: largest capture-time difference of a left/right pair, s."""
+    reopen_interval: float = spec(gt=0.0, le=60.0)
+    """A camera that stopped delivering is reopened this often, s."""
 
 
 @dataclass(frozen=True)
@@ -245,6 +271,10 @@ class ServerConfig:
     """Control token; empty = a fresh random token printed at start-up."""
     image_scale: float = spec(gt=0.0, le=4.0)
     """Display scale of camera images on the page."""
+    image_hz: float = spec(gt=0.0, le=60.0)
+    """Refresh rate of the camera images on the page, Hz (at most rates.ui_hz)."""
+    jpeg_quality: int = spec(ge=1, le=100)
+    """JPEG quality of the camera images sent to the page, 1-100."""
 
 
 # --------------------------------------------------------------------------- perception
@@ -266,6 +296,10 @@ class EdgeConfig:
     """Smallest goodness of fit (R^2 of the blurred-step model over 5 pixels), 0..1."""
     min_quality: float = spec(ge=0.0, le=255.0)
     """Smallest quality (goodness of fit x contrast) kept, grey levels."""
+    min_step_gain: float = spec(ge=0.0)
+    """Smallest ratio of ramp to step residuals over the window (each plus the
+    expected noise), >= 0 (0 = off): rejects smooth shading, which a step fits
+    almost as well as a ramp does over 5 pixels."""
     noise: float = spec(gt=0.0, le=50.0)
     """Expected noise of the averaged line, grey levels (1 sigma); floor of the
     residual used for the localisation error."""
@@ -283,6 +317,51 @@ class EdgeStereoConfig:
 
     max_disparity: float = spec(gt=0.0)
     """Largest disparity searched, pixels."""
+    min_disparity: float = spec(ge=0.0)
+    """Smallest disparity searched, pixels (sets the farthest depth matched)."""
+    grey_tolerance: float = spec(gt=0.0, le=255.0)
+    """Grey-level difference giving similarity exp(-1/2) for edge sides and interval
+    means, grey levels."""
+    flat_std: float = spec(gt=0.0, le=100.0)
+    """Grey-level spread below which an interval counts as flat in the comparison
+    function (regularises the correlation), grey levels."""
+    bins: int = spec(ge=2, le=64)
+    """Samples (count) each interval is box-resampled to before comparing; the
+    curve window around an edge gets bins/2 per side."""
+    edge_margin: float = spec(ge=0.0, le=10.0)
+    """Pixels trimmed off both ends of an interval between edges before its grey
+    levels are compared, so the edges' blur is left out (at most a quarter of
+    the interval)."""
+    curve_halfwidth: float = spec(gt=0.0, le=50.0)
+    """Half-width of the grey-level curve compared around each edge, pixels."""
+    side_min: float = spec(ge=0.0, le=1.0)
+    """A pair is proposed when one side's grey similarity reaches this, 0..1."""
+    curve_min: float = spec(ge=0.0, le=1.0)
+    """... or when its grey-level curve similarity reaches this, 0..1."""
+    occlusion_weight: float = spec(ge=0.0, le=1.0)
+    """Quality of a match seen alike on one side only (an occluding edge) as a
+    fraction of that side's curve similarity, 0..1."""
+    link_min: float = spec(ge=0.0, le=1.0)
+    """Smallest interval similarity that links a match to a left neighbour match, 0..1."""
+    skip_cost: float = spec(ge=0.0, le=1.0)
+    """Score lost per neighbour skipped by a link (a marginal edge), quality units."""
+    min_score: float = spec(ge=0.0)
+    """Smallest summed quality of a group for its matches to be accepted, quality units."""
+    order_factor: float = spec(gt=0.0, le=1.0)
+    """Preference for left-to-right order, 0..1: a match out of order with a
+    better-supported match is kept only if its support times this still
+    reaches min_score (1 = no preference)."""
+    occlusion_tolerance: float = spec(ge=0.0)
+    """A match proposed on one similar side (an occluding edge) is rejected when
+    the neighbouring match on its background side is nearer by more than this,
+    pixels of disparity."""
+    confidence_scale: float = spec(gt=0.0)
+    """Margin over the best competing choice that gives confidence 1 - 1/e, quality units."""
+    min_confidence: float = spec(ge=0.0, le=1.0)
+    """Matches below this confidence are dropped, 0..1."""
+    ambiguity_ratio: float = spec(gt=0.0, le=1.0)
+    """Competing choices with at least this fraction of a match's group score are
+    kept as alternatives, 0..1."""
 
 
 @dataclass(frozen=True)
@@ -291,16 +370,60 @@ class DenseStereoConfig:
 
     enabled: bool
     """Run dense stereo, the radial map and the occupancy grid."""
-    num_disparities: int = spec(gt=0, le=256)
+    num_disparities: int = spec(ge=2, le=256)
     """Disparities searched, 0 .. num_disparities - 1, pixels."""
+    window: int = spec(ge=1, le=15)
+    """Side of the square SAD window, pixels (odd, 1..15)."""
+    intensity_truncation: int = spec(ge=1, le=255)
+    """Cap of one pixel's grey-level absolute difference, grey levels (1..255)."""
+    gradient_cap: int = spec(ge=0, le=255)
+    """Clip of the 3x3 Sobel derivative along the epipolar direction before its
+    absolute difference joins the cost, grey levels (0..255; 0 = grey levels only)."""
+    p1: int = spec(ge=0, le=100000)
+    """SGM penalty for a 1 px disparity change between neighbours, cost units
+    (window-summed grey levels) per camera pair (0..100000)."""
+    p2: int = spec(ge=0, le=100000)
+    """SGM penalty for a larger disparity jump, cost units per camera pair (>= p1)."""
+    uniqueness: int = spec(ge=0, le=100)
+    """The second-best cost beyond +-1 px must exceed the best by this much, percent (0..100)."""
+    lr_max_diff: int = spec(ge=0, le=16)
+    """Largest left-right disparity disagreement kept, pixels (0..16)."""
+    texture_threshold: float = spec(ge=0.0, le=50.0)
+    """Least mean |derivative| along the epipolar direction(s) over the texture
+    window, grey levels per pixel (0..50; 0 = no texture check)."""
+    texture_window: int = spec(ge=1, le=31)
+    """Side of the window the texture is averaged over, pixels (odd, 1..31)."""
+    texture_confidence: float = spec(ge=0.0, le=1.0)
+    """A low-texture pixel is kept when its confidence, (second best - best) /
+    second best aggregated cost, reaches this (0..1; 1 = drop every low-texture pixel)."""
+    speckle_size: int = spec(ge=0, le=10000)
+    """Blobs of at most this many pixels are invalidated, pixels (0..10000; 0 = off)."""
+    speckle_range: float = spec(ge=0.0, le=16.0)
+    """Disparity step between neighbours that separates blobs, pixels (0..16)."""
+    subpixel: Literal["parabola", "equiangular"]
+    """Curve fitted through the window costs at the best disparity and its two
+    neighbours: parabola, or equiangular (V-shaped, suits absolute differences)."""
+    strips: int = spec(ge=1, le=16)
+    """Horizontal strips matched in parallel threads (1..16); the split is fixed
+    by this number, so results do not depend on the machine's cores."""
+    strip_overlap: int = spec(ge=0, le=256)
+    """Rows above each strip that warm its top-down SGM path up, pixels (0..256)."""
 
 
 @dataclass(frozen=True)
 class RadialMapConfig:
     """Per-column nearest obstacle from the disparity image."""
 
-    min_height: float = spec(ge=0.0)
-    """Points below this height are floor, not obstacles, m."""
+    min_height: float = spec(ge=0.0, le=1.0)
+    """Points below this height are floor, not obstacles, m (0..1)."""
+    disparity_noise: float = spec(ge=0.0, le=4.0)
+    """Disparity uncertainty used for the floor test: a point is an obstacle only
+    if it stays above min_height at disparity +- this, pixels (0..4)."""
+    min_pixels: int = spec(ge=1, le=64)
+    """The column's obstacle is its min_pixels-th largest obstacle disparity (a
+    maximum robust to min_pixels - 1 stray pixels), pixels (1..64)."""
+    max_range: float = spec(gt=0.0, le=50.0)
+    """Points farther than this from the camera are ignored, m (0..50)."""
 
 
 @dataclass(frozen=True)

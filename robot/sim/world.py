@@ -21,9 +21,24 @@ from numpy.typing import NDArray
 from robot.core.geometry import SE2
 from robot.core.gridmap import GridMap
 
-TEXTURES = ("plain", "posters", "brick", "panels", "wood", "door", "tiles", "carpet", "concrete",
-            "glass", "fabric", "marble")
+TEXTURES = (
+    "plain",
+    "posters",
+    "brick",
+    "panels",
+    "wood",
+    "door",
+    "tiles",
+    "carpet",
+    "concrete",
+    "glass",
+    "fabric",
+    "marble",
+)
 """Procedural surface textures known to the renderer."""
+
+BOX_KINDS = ("table", "chair", "couch", "display_case", "cabinet", "plant", "counter", "bench")
+"""Kinds of box furniture (the renderer may style them by kind)."""
 
 
 @dataclass(frozen=True)
@@ -217,8 +232,10 @@ class World:
         """(xmin, ymin, xmax, ymax) of everything in the world, m."""
         pts: list[NDArray[np.float64]] = [np.array([[self.start.x, self.start.y]])]
         pts += [w.points for w in self.walls]
-        pts += [np.array([p.center]) + np.array([[-p.radius, -p.radius], [p.radius, p.radius]])
-                for p in self.pillars]
+        pts += [
+            np.array([p.center]) + np.array([[-p.radius, -p.radius], [p.radius, p.radius]])
+            for p in self.pillars
+        ]
         pts += [b.corners() for b in self.boxes]
         pts += [np.array([p.position]) for p in self.people]
         if self.solid is not None:
@@ -273,12 +290,14 @@ class World:
                         continue
                     lo, hi = max(lo, 0.0), min(hi, seg_len)
                     if lo > start:
-                        pieces.append(WallPiece(w.name, k, a + start * u, a + lo * u,
-                                                start == 0.0, False, w))
+                        pieces.append(
+                            WallPiece(w.name, k, a + start * u, a + lo * u, start == 0.0, False, w)
+                        )
                     start = hi
                 if start < seg_len:
-                    pieces.append(WallPiece(w.name, k, a + start * u, b.copy(),
-                                            start == 0.0, True, w))
+                    pieces.append(
+                        WallPiece(w.name, k, a + start * u, b.copy(), start == 0.0, True, w)
+                    )
                 along += seg_len
         return pieces
 
