@@ -27,9 +27,15 @@ from robot.core.errors import ConfigError, RobotError
 
 def _bench_modules() -> dict[str, Any]:
     from robot.bench import edges, sim_speed, stereo
-    from robot.hardware import bench_create2
+    from robot.hardware import bench_calibration, bench_create2
 
-    return {"sim": sim_speed, "stereo": stereo, "edges": edges, "create2": bench_create2}
+    return {
+        "sim": sim_speed,
+        "stereo": stereo,
+        "edges": edges,
+        "create2": bench_create2,
+        "calibration": bench_calibration,
+    }
 
 
 def _parser() -> argparse.ArgumentParser:

@@ -110,11 +110,19 @@ def build(config: Config, *, world: World | None = None) -> Assembly:
         extras.update(sim_base=sim_base, sim_cameras=cameras)
         simulated = True
     elif kind == "create2-emulator":
-        from robot.hardware.emulated_world import build_emulated
+        # The serial driver talks to an emulated Create 2 on a pty; the
+        # emulator moves the simulator's body, so the cameras see the world.
+        from robot.hardware.create2_emulator import EmulatedCreate2Base
+        from robot.sim.body import SimBody
+        from robot.sim.cameras import SimCameras
+        from robot.sim.tray import Tray
 
         assert world is not None
-        base, cameras, emu_extras = build_emulated(config, world, rng_base, rng_cams)
-        extras.update(emu_extras)
+        body = SimBody(world, config.body, world.start)
+        base = EmulatedCreate2Base(config, body=body)
+        tray = Tray.full(rng_cams)
+        cameras = SimCameras(config, world, lambda: body.pose, rng_cams, tray=tray)
+        extras.update(sim_body=body, sim_cameras=cameras)
         simulated = False
     else:
         from robot.hardware.create2 import Create2Base

@@ -1,0 +1,54 @@
+"""Building robots from the config: simulator, and the serial path to an emulated Create 2."""
+
+from __future__ import annotations
+
+import time
+
+import pytest
+
+from robot.core.config import load_config
+from robot.core.errors import WorldError
+from robot.runtime.build import build
+from robot.runtime.commands import ManualDrive
+from robot.runtime.loop import PacedRunner
+
+
+def test_sim_build_uses_start_override() -> None:
+    cfg = load_config(overrides={"sim.start": [3.0, 1.2, 90.0]})
+    asm = build(cfg)
+    try:
+        snap = asm.robot.tick(0.0)
+        assert snap.truth_pose is not None
+        assert (snap.truth_pose.x, snap.truth_pose.y) == pytest.approx((3.0, 1.2))
+        assert snap.base.odom.theta == pytest.approx(1.5707963, abs=1e-6)
+    finally:
+        asm.close()
+
+
+def test_bad_world_name_is_a_clear_error() -> None:
+    with pytest.raises(WorldError, match="no-such-world"):
+        build(load_config(overrides={"sim.world": "no-such-world"}))
+
+
+@pytest.mark.slow
+def test_emulated_create2_drives_the_simulated_body() -> None:
+    """The whole serial path: runtime -> driver -> pty -> emulator -> simulated body."""
+    cfg = load_config(overrides={"base.kind": "create2-emulator"})
+    asm = build(cfg)
+    assert not asm.simulated_time
+    body = asm.extras["sim_body"]
+    start = body.pose
+    runner = PacedRunner(asm.robot, simulated=False)
+    runner.start()
+    try:
+        deadline = time.monotonic() + 20.0
+        while time.monotonic() < deadline and body.pose.distance_to(start) < 0.1:
+            asm.robot.commands.put(ManualDrive(1.0, 0.0), "test")
+            time.sleep(0.1)
+        snap = asm.robot.latest()
+    finally:
+        runner.stop()
+    assert runner.error is None
+    assert body.pose.distance_to(start) >= 0.1, "the emulated base never moved the body"
+    assert snap is not None and snap.base.mode in ("safe", "full", "passive")
+    assert snap.base.odom.distance_to(start) > 0.05
