@@ -1,0 +1,86 @@
+"""Status text, event log and camera images (no browser)."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from app.panels import as_rgb, events_markdown, status_markdown
+from robot.core.messages import Bumpers
+from robot.runtime.commands import EStop, ManualDrive
+from robot.runtime.snapshot import Event
+
+
+def test_status_before_the_first_tick() -> None:
+    assert "Waiting" in status_markdown(None)
+    text = status_markdown(None, problem="the robot loop stopped: boom")
+    assert "Problem:** the robot loop stopped: boom" in text
+
+
+def test_status_shows_pose_speed_time_health_and_safety(assembly) -> None:
+    robot = assembly.robot
+    robot.tick(0.0)
+    robot.commands.put(ManualDrive(1.0, 0.0))
+    for k in range(1, 6):  # within the command's lifetime (limits.command_ttl)
+        snap = robot.tick(k * 0.05)
+    text = status_markdown(snap)
+    o = snap.base.odom
+    assert f"x {o.x:.2f} m" in text and o.x > 0.0
+    assert "True pose (sim)" in text
+    assert "Mode:** manual" in text
+    assert "Battery:** 2000 / 2696 mAh" in text
+    assert "robot time" in text and "real time" in text
+    assert "Base:** ok" in text and "Cameras:** ok" in text
+    assert "Safety:**" in text
+    assert "bumper hits" in text
+
+
+def test_status_shows_estop_and_bumpers(assembly) -> None:
+    robot = assembly.robot
+    robot.tick(0.0)
+    robot.commands.put(EStop(True))
+    snap = robot.tick(0.05)
+    text = status_markdown(snap)
+    assert "E-STOP ENGAGED" in text
+    assert "E-stop engaged" in text  # the safety layer's stop reason
+    bumped = dataclasses.replace(
+        snap, base=dataclasses.replace(snap.base, bumpers=Bumpers(True, False))
+    )
+    assert "PRESSED (left)" in status_markdown(bumped)
+
+
+def test_events_newest_first_with_warnings_in_bold_and_text_escaped() -> None:
+    events = (
+        Event(1.0, "info", "robot started"),
+        Event(2.0, "warning", "bumper hit *x*"),
+        Event(3.0, "info", "<b>tag</b> [link](http://x)"),
+    )
+    text = events_markdown(events)
+    lines = text.split("  \n")
+    assert "tag" in lines[0] and "robot started" in lines[2]
+    assert lines[1].startswith("**") and "\\*x\\*" in lines[1]
+    assert "<b>" not in text and "\\[link\\]" in text
+    assert events_markdown(()) == "No events yet."
+    assert (
+        len(
+            events_markdown(tuple(Event(i, "info", str(i)) for i in range(20)), shown=5).split(
+                "  \n"
+            )
+        )
+        == 5
+    )
+
+
+def test_as_rgb_converts_grey_colour_and_missing_images() -> None:
+    grey = np.arange(12, dtype=np.uint8).reshape(3, 4)
+    rgb = as_rgb(grey, (3, 4), 1.0, "x")
+    assert rgb.shape == (3, 4, 3) and (rgb[..., 0] == grey).all() and (rgb[..., 2] == grey).all()
+    colour = np.zeros((3, 4, 3), np.uint8)
+    assert as_rgb(colour, (3, 4), 1.0, "x").shape == (3, 4, 3)
+    card = as_rgb(None, (40, 60), 1.0, "no top camera")
+    assert card.shape == (40, 60, 3) and card.dtype == np.uint8
+    assert as_rgb(grey, (3, 4), 2.0, "x").shape == (6, 8, 3)
+    with pytest.raises(ValueError, match="as_rgb"):
+        as_rgb(np.zeros((3, 4, 2), np.uint8), (3, 4), 1.0, "x")
