@@ -178,12 +178,58 @@ perception:
 
 mapping:
   walls:
-    door_min_width: 0.6
-    door_max_width: 1.4
+    door_min_width: 0.6       # m (Mobi: 60 cm)
+    door_max_width: 1.4       # m (Mobi: 140 cm)
+    wall_similarity: 0.7      # ribbon alike in both images: tentative wall (0..1)
+    open_similarity: 0.4      # a ribbon inside a door below this: open door (0..1)
+    min_ribbon: 0.1           # m
+    max_ribbon: 4.0           # m
+    max_angle_sigma_deg: 4.0  # direction error of a tentative wall
+    max_depth_sigma: 0.15     # m; worse matches bound no door, add no wall extent
+    point_sigma_floor: 0.01   # m
+    orthogonal: true          # perpendicular walls too (angles modulo 90 deg)
+    direction_tolerance_deg: 8.0
+    min_direction_support: 2.0  # m of wall to fix the main direction
+    start_views: 8            # views averaged at the start (the robot waits for them)
+    start_heading_sigma_deg: 0.2
+    heading_correction: true  # the model frame: odometry corrected by the walls
+    heading_noise_deg: 3.5    # deg after 1 m (sim: 0.01 per wheel, 0.235 m wheelbase)
+    heading_rot_noise_deg: 1.5  # deg after 1 rad turned (sim: wheel noise + 0.01 rad)
+    heading_meas_floor_deg: 0.15
+    heading_gate_deg: 6.0
+    min_fit_span: 0.5         # m
+    spine_gate: 0.08          # m
+    spine_merge: 0.04         # m
+    spine_sigma_floor: 0.005  # m
+    min_spine_support: 0.5    # m
+    bin_size: 0.05            # m
+    min_wall_votes: 2
+    door_contrast: 30.0       # grey levels
+    door_spine_distance: 0.12 # m
+    door_max_span: 8
+    open_depth: 0.3           # m
+    door_merge_distance: 0.35 # m
+    door_min_observations: 2
+    other_merge_distance: 0.2 # m
+    other_min_observations: 2
+    max_others: 400
   free_space:
     resolution: 0.05
   occupancy:
-    resolution: 0.05
+    resolution: 0.05          # m per cell
+    initial_size: 20.0        # m, square around the first pose
+    max_size: 200.0           # m, the grid grows up to this side
+    grow_margin: 5.0          # m added around a reading outside the grid
+    disparity_sigma: 0.3      # px, 1 sigma: range sigma = r^2 / (fx b) * this
+    min_range_sigma: 0.03     # m
+    hit_sigmas: 2.0           # obstacle region = range +- 2 sigma
+    hit_logodds: 0.85         # at the region's centre (Gaussian falloff)
+    miss_logodds: 0.4         # per cell along the free ray
+    min_logodds: -2.0         # clamp: p >= 0.12, so a freed cell can turn occupied
+    max_logodds: 2.5          # clamp: p <= 0.92, so an obstacle that leaves clears
+    occupied_threshold: 0.65  # p above: obstacle (ROS map_server default)
+    free_threshold: 0.196     # p below: free (ROS map_server default)
+    low_obstacle_height: 0.3  # m; free space only where the view reaches this low
 
 planning:
   explore:

@@ -445,6 +445,80 @@ class WallModelConfig:
     """Narrowest door, m (Mobi: 0.6)."""
     door_max_width: float = spec(gt=0.0)
     """Widest door, m (Mobi: 1.4)."""
+    wall_similarity: float = spec(ge=0.0, le=1.0)
+    """A ribbon whose grey levels compare at least this alike in both images is a
+    tentative wall (and a door whose inside does is closed), 0..1."""
+    open_similarity: float = spec(ge=0.0, le=1.0)
+    """A door with a ribbon inside below this similarity is open, 0..1 (<= wall_similarity)."""
+    min_ribbon: float = spec(ge=0.0, le=5.0)
+    """Shortest ribbon taken as a tentative wall, m."""
+    max_ribbon: float = spec(gt=0.0, le=20.0)
+    """Longest ribbon taken as a tentative wall, m."""
+    max_angle_sigma_deg: float = spec(gt=0.0, le=45.0)
+    """A tentative wall's direction must be known within this, degrees (1 sigma)."""
+    max_depth_sigma: float = spec(gt=0.0, le=5.0)
+    """Matches with a larger depth uncertainty bound no door and add no wall
+    evidence along a spine (their position along it is poor), m (1 sigma)."""
+    point_sigma_floor: float = spec(gt=0.0, le=0.5)
+    """Position error added in quadrature to every match, m (1 sigma)."""
+    orthogonal: bool
+    """Walls run along the main direction and perpendicular to it (folds angles
+    modulo 90 degrees); false: along the main direction only."""
+    direction_tolerance_deg: float = spec(gt=0.0, le=45.0)
+    """A wall ribbon within this of an axis counts as a wall along it, degrees."""
+    min_direction_support: float = spec(gt=0.0)
+    """Wall length (summed over views) needed to fix the main direction, m."""
+    start_views: int = spec(ge=1, le=1000)
+    """Views averaged at the start before the main direction is fixed (count)."""
+    start_heading_sigma_deg: float = spec(gt=0.0, le=30.0)
+    """Views count as start views while the odometry heading uncertainty accumulated
+    since the start stays below this, degrees (1 sigma)."""
+    heading_correction: bool
+    """Correct the odometry heading from the wall directions (the model frame);
+    false: the model frame is the odometry frame."""
+    heading_noise_deg: float = spec(ge=0.0, le=30.0)
+    """Odometry heading noise while driving, degrees after 1 m (random walk: the
+    variance grows with the distance)."""
+    heading_rot_noise_deg: float = spec(ge=0.0, le=30.0)
+    """Odometry heading noise while turning, degrees after 1 rad turned (random walk)."""
+    heading_meas_floor_deg: float = spec(gt=0.0, le=10.0)
+    """Error added to every heading measurement from the walls, degrees (1 sigma)."""
+    heading_gate_deg: float = spec(gt=0.0, le=45.0)
+    """Heading measurements farther than this from the prediction are ignored, degrees."""
+    min_fit_span: float = spec(ge=0.0, le=20.0)
+    """A view's wall group must span this much along its axis to measure the heading, m."""
+    spine_gate: float = spec(gt=0.0, le=2.0)
+    """Wall ribbons of a view within this offset form one group; an observation
+    within this (or 3 sigma) of a spine's offset merges into it, m."""
+    spine_merge: float = spec(ge=0.0, le=2.0)
+    """Spines of the same axis and side whose offsets converge within this merge, m."""
+    spine_sigma_floor: float = spec(gt=0.0, le=0.5)
+    """Smallest uncertainty of a spine offset and of one observation, m (1 sigma)."""
+    min_spine_support: float = spec(ge=0.0)
+    """Wall length observed on a spine before it is reported, m."""
+    bin_size: float = spec(gt=0.0, le=1.0)
+    """Resolution of the wall evidence along a spine, m."""
+    min_wall_votes: int = spec(ge=1)
+    """Views that must cover a spine bin for it to be wall (count)."""
+    door_contrast: float = spec(ge=0.0, le=255.0)
+    """Smallest brightness difference between a door's inside and outside, grey levels."""
+    door_spine_distance: float = spec(gt=0.0, le=1.0)
+    """Door jambs lie within this of a spine, m."""
+    door_max_span: int = spec(ge=1, le=64)
+    """Matches (count) a door may span in the image, jambs included minus one."""
+    open_depth: float = spec(gt=0.0, le=10.0)
+    """A match inside a door lying this far behind the spine is seen through an
+    open doorway, m."""
+    door_merge_distance: float = spec(gt=0.0, le=5.0)
+    """Doors on one spine whose centres are this close are the same door, m."""
+    door_min_observations: int = spec(ge=1)
+    """Views that must see a door before it is reported (count)."""
+    other_merge_distance: float = spec(gt=0.0, le=2.0)
+    """Other objects whose end points are both this close are the same object, m."""
+    other_min_observations: int = spec(ge=1)
+    """Views that must see an other object before it is reported (count)."""
+    max_others: int = spec(ge=0)
+    """Other objects kept (count; the least observed are dropped)."""
 
 
 @dataclass(frozen=True)
@@ -457,10 +531,44 @@ class FreeSpaceConfig:
 
 @dataclass(frozen=True)
 class OccupancyConfig:
-    """Occupancy grid from radial maps (Jose)."""
+    """Occupancy grid from radial maps (Jose), log-odds form, odometry frame."""
 
     resolution: float = spec(gt=0.0, le=1.0)
-    """Cell size, m (default 5 cm)."""
+    """Cell size, m (0..1; default 5 cm)."""
+    initial_size: float = spec(ge=1.0, le=1000.0)
+    """Side of the square grid first allocated around the first pose, m (1..1000)."""
+    max_size: float = spec(ge=1.0, le=2000.0)
+    """The grid grows as the robot explores but never beyond this side, m (1..2000,
+    >= initial_size); readings beyond are dropped."""
+    grow_margin: float = spec(ge=0.0, le=100.0)
+    """A reading outside the grid grows it to cover the reading plus this margin, m (0..100)."""
+    disparity_sigma: float = spec(gt=0.0, le=4.0)
+    """Disparity error of a radial-map range, 1 sigma, pixels (0..4): the range
+    uncertainty is range^2 / (fx * baseline_right) * disparity_sigma."""
+    min_range_sigma: float = spec(gt=0.0, le=1.0)
+    """Floor of the range uncertainty, m (0..1)."""
+    hit_sigmas: float = spec(ge=0.5, le=5.0)
+    """The obstacle's uncertainty region spans the range +- this many sigmas; the
+    free ray stops where it begins (0.5..5)."""
+    hit_logodds: float = spec(gt=0.0, le=5.0)
+    """Log-odds added at the centre of an obstacle's uncertainty region, falling off
+    as a Gaussian of the range error (0..5)."""
+    miss_logodds: float = spec(gt=0.0, le=5.0)
+    """Log-odds removed from each cell the ray crosses before the obstacle (0..5)."""
+    min_logodds: float = spec(ge=-20.0, lt=0.0)
+    """Lower clamp of a cell's log-odds (-20..0): bounds how sure a cell can become
+    free, so that it can turn occupied again when something moves in."""
+    max_logodds: float = spec(gt=0.0, le=20.0)
+    """Upper clamp of a cell's log-odds (0..20): bounds how sure a cell can become
+    occupied, so that it clears again when the obstacle leaves."""
+    occupied_threshold: float = spec(gt=0.5, lt=1.0)
+    """Probability above which a cell is an obstacle (0.5..1; ROS map_server: 0.65)."""
+    free_threshold: float = spec(gt=0.0, lt=0.5)
+    """Probability below which a cell is free (0..0.5; ROS map_server: 0.196)."""
+    low_obstacle_height: float = spec(ge=0.0, le=2.0)
+    """Free space is claimed only where the stereo view reaches down to this height
+    above the floor, m (0..2): nearer to the camera a level head looks over low
+    obstacles (with the default head 0.3 m is seen from 0.76 m on)."""
 
 
 @dataclass(frozen=True)
