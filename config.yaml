@@ -186,13 +186,18 @@ mapping:
     max_ribbon: 4.0           # m
     max_angle_sigma_deg: 4.0  # direction error of a tentative wall
     max_depth_sigma: 0.15     # m; worse matches bound no door, add no wall extent
-    point_sigma_floor: 0.01   # m
+    point_sigma_floor: 0.015  # m (sim: about 1.5 cm at 1-2 m)
     orthogonal: true          # perpendicular walls too (angles modulo 90 deg)
     direction_tolerance_deg: 8.0
     min_direction_support: 2.0  # m of wall to fix the main direction
-    start_views: 8            # views averaged at the start (the robot waits for them)
+    start_views: 10           # views averaged at the start (the robot waits for them)
     start_heading_sigma_deg: 0.2
     heading_correction: true  # the model frame: odometry corrected by the walls
+    odom_noise: 0.008         # m after 1 m (sim: 0.01 per wheel / sqrt 2)
+    localise_gate: 3.0        # sigmas
+    max_localise_sigma: 0.08  # m across the spine
+    min_spine_views: 3
+    min_localise_points: 4
     heading_noise_deg: 3.5    # deg after 1 m (sim: 0.01 per wheel, 0.235 m wheelbase)
     heading_rot_noise_deg: 1.5  # deg after 1 rad turned (sim: wheel noise + 0.01 rad)
     heading_meas_floor_deg: 0.15
@@ -221,10 +226,13 @@ mapping:
     max_size: 200.0           # m, the grid grows up to this side
     grow_margin: 5.0          # m added around a reading outside the grid
     disparity_sigma: 0.3      # px, 1 sigma: range sigma = r^2 / (fx b) * this
+    range_bias: 0.22          # px: radial-map ranges come out short by this disparity
     min_range_sigma: 0.03     # m
-    hit_sigmas: 2.0           # obstacle region = range +- 2 sigma
-    hit_logodds: 0.85         # at the region's centre (Gaussian falloff)
-    miss_logodds: 0.4         # per cell along the free ray
+    obstacle_depth: 0.2       # m behind a seen surface assumed solid (walls: 0.2)
+    hit_sigmas: 2.0           # obstacle region from -2 sigma to depth + 2 sigma
+    hit_logodds: 0.85         # largest gain of one reading (p 0.7)
+    miss_logodds: 0.4         # largest loss of one reading (p 0.4)
+    min_evidence: 0.1         # weaker changes are dropped
     min_logodds: -2.0         # clamp: p >= 0.12, so a freed cell can turn occupied
     max_logodds: 2.5          # clamp: p <= 0.92, so an obstacle that leaves clears
     occupied_threshold: 0.65  # p above: obstacle (ROS map_server default)

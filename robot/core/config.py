@@ -476,6 +476,17 @@ class WallModelConfig:
     heading_correction: bool
     """Correct the odometry heading from the wall directions (the model frame);
     false: the model frame is the odometry frame."""
+    odom_noise: float = spec(ge=0.0, le=1.0)
+    """Odometry position noise along the motion, m after 1 m (random walk)."""
+    localise_gate: float = spec(gt=0.0, le=10.0)
+    """A wall point within this many sigmas of a spine is taken to lie on it."""
+    max_localise_sigma: float = spec(gt=0.0, le=1.0)
+    """Matches whose error across a spine exceeds this do not correct the pose, m."""
+    min_spine_views: int = spec(ge=1)
+    """Views that must have seen a spine before it corrects the pose (count)."""
+    min_localise_points: int = spec(ge=1)
+    """Wall points on known spines needed to correct the pose against them (count);
+    with fewer, the heading is corrected from the main direction."""
     heading_noise_deg: float = spec(ge=0.0, le=30.0)
     """Odometry heading noise while driving, degrees after 1 m (random walk: the
     variance grows with the distance)."""
@@ -545,16 +556,26 @@ class OccupancyConfig:
     disparity_sigma: float = spec(gt=0.0, le=4.0)
     """Disparity error of a radial-map range, 1 sigma, pixels (0..4): the range
     uncertainty is range^2 / (fx * baseline_right) * disparity_sigma."""
+    range_bias: float = spec(ge=-2.0, le=2.0)
+    """Mean disparity error of a radial-map range, pixels (-2..2; positive = the range
+    comes out short): the obstacle is expected at the depth of disparity
+    fx * baseline / range - range_bias."""
     min_range_sigma: float = spec(gt=0.0, le=1.0)
     """Floor of the range uncertainty, m (0..1)."""
+    obstacle_depth: float = spec(gt=0.0, le=2.0)
+    """How far an obstacle is assumed to extend behind its seen surface, m (0..2);
+    farther behind, a reading says nothing (occluded)."""
     hit_sigmas: float = spec(ge=0.5, le=5.0)
-    """The obstacle's uncertainty region spans the range +- this many sigmas; the
-    free ray stops where it begins (0.5..5)."""
+    """The obstacle's uncertainty region spans the expected range -hit_sigmas sigma to
+    +obstacle_depth + hit_sigmas sigma; nearer, the ray is plainly free (0.5..5)."""
     hit_logodds: float = spec(gt=0.0, le=5.0)
-    """Log-odds added at the centre of an obstacle's uncertainty region, falling off
-    as a Gaussian of the range error (0..5)."""
+    """Largest log-odds one reading adds to a cell (0..5)."""
     miss_logodds: float = spec(gt=0.0, le=5.0)
-    """Log-odds removed from each cell the ray crosses before the obstacle (0..5)."""
+    """Largest log-odds one reading removes from a cell the ray crosses (0..5)."""
+    min_evidence: float = spec(ge=0.0, le=5.0)
+    """Changes weaker than this log-odds are not applied (0..5): readings at 10 Hz from
+    nearly one viewpoint are not independent, and weak evidence repeated many times
+    would otherwise pile up as if it were strong."""
     min_logodds: float = spec(ge=-20.0, lt=0.0)
     """Lower clamp of a cell's log-odds (-20..0): bounds how sure a cell can become
     free, so that it can turn occupied again when something moves in."""
