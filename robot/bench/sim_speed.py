@@ -51,6 +51,12 @@ def add_args(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seed", type=int, default=0, help="seed of the image noise and tray")
     parser.add_argument("--config", default=None, help="config.yaml to use")
     parser.add_argument("--json", default=None, metavar="FILE", help="also write the figures")
+    parser.add_argument(
+        "--headless-seconds",
+        type=float,
+        default=60.0,
+        help="simulated seconds of the headless run timed after the render benchmark (0: skip)",
+    )
 
 
 def bench_path(renderer: Renderer, world: World, n: int, step: float) -> list[SE2]:
@@ -131,6 +137,24 @@ def summary(times: dict[str, list[float]], camera_hz: float) -> dict[str, Any]:
     }
 
 
+def headless_real_time_factor(
+    config_path: str | None, world: str, seconds: float
+) -> dict[str, Any]:
+    """Time a headless run of the simulator alone (every stage switched off)."""
+    from robot.runtime.headless import run_headless
+
+    quiet = load_config(
+        config_path,
+        {
+            "sim.world": world,
+            "perception.edges.enabled": False,
+            "perception.dense_stereo.enabled": False,
+        },
+    )
+    report = run_headless(quiet, task="drive", duration=seconds).report
+    return {k: report[k] for k in ("sim_seconds", "wall_seconds", "real_time_factor")}
+
+
 def run(args: argparse.Namespace) -> int:
     """Run the benchmark and print the table; 0 when the median set meets the aim."""
     from robot.sim.worldfile import load_world
@@ -176,6 +200,15 @@ def run(args: argparse.Namespace) -> int:
     print(
         f"aim: a full set in <= {BAR_MS:g} ms: {'met' if ok else 'NOT met'} (median {med:.2f} ms)"
     )
+    headless = None
+    if args.headless_seconds > 0:
+        headless = headless_real_time_factor(args.config, args.world, args.headless_seconds)
+        print(
+            f"headless simulator run (scripted drive, stages off, sensors at "
+            f"{cfg.rates.camera_hz:g} Hz, control at {cfg.rates.control_hz:g} Hz): "
+            f"{headless['sim_seconds']:.0f} sim s in {headless['wall_seconds']:.2f} wall s = "
+            f"{headless['real_time_factor']:.1f}x real time (bar: >= 10x)"
+        )
     if args.json:
         out = {
             "world": world.name,
@@ -186,6 +219,7 @@ def run(args: argparse.Namespace) -> int:
             **res,
             "aim_ms": BAR_MS,
             "aim_met": ok,
+            "headless": headless,
         }
         Path(args.json).write_text(json.dumps(out, indent=2) + "\n", encoding="utf-8")
     return 0 if ok else 1
