@@ -331,7 +331,13 @@ class _Scene:
     def _wall(
         self, world: World, wall: Wall, book: _TileBook, out: list[dict[str, float]], wall_h: float
     ) -> None:
-        """Planes of one wall: full-height pieces, door jambs, frames and lintels."""
+        """Planes of one wall: both faces of full-height pieces, door jambs, frames and
+        lintels, and the end faces where the wall stops (at doorways and open ends).
+
+        The faces lie half the wall's thickness either side of its centre line, as
+        the collision model and the ground truth have them, mitred at corners so
+        that no ray slips through a joint.
+        """
         pts = np.asarray(wall.points, np.float64)
         h = min(float(wall.height), self.ceiling)
         kind_period = 2 * WALL_PERIOD if wall.surface.texture == "posters" else WALL_PERIOD
@@ -343,6 +349,36 @@ class _Scene:
         offset = (tx.texture_seed("wall", wall.name) % 10007) / 10007 * kind_period
         doors = [d for d in world.doors if d.wall == wall.name]
         fw = DOOR_FRAME_WIDTH
+        half = 0.5 * float(wall.thickness)
+        left, right = _offset_polyline(pts, half)
+        closed = len(pts) > 2 and float(np.linalg.norm(pts[0] - pts[-1])) < 1e-9
+
+        def faces(
+            i: int, p: float, q: float, z0: float, z1: float, tl: int, s_start: float
+        ) -> None:
+            # Centre-line piece [p, q] of segment i -> its left and right faces.
+            ca, cb = cum[i], cum[i + 1]
+            u = (pts[i + 1] - pts[i]) / (cb - ca)
+            n = np.array([-u[1], u[0]])
+            a = pts[i] + (p - ca) * u
+            b = pts[i] + (q - ca) * u
+            la = left[i] if p <= ca + 1e-9 else a + half * n
+            lb = left[i + 1] if q >= cb - 1e-9 else b + half * n
+            ra = right[i] if p <= ca + 1e-9 else a - half * n
+            rb = right[i + 1] if q >= cb - 1e-9 else b - half * n
+            if half <= 0.0:
+                out.append(self._plane(a, b, z0, z1, 0.0, tl, s_start, -1.0))
+                return
+            out.append(self._plane(la, lb, z0, z1, 0.0, tl, s_start, -1.0))
+            out.append(self._plane(ra, rb, z0, z1, 0.0, tl, -s_start, 1.0))
+
+        def end_face(point: NDArray[np.float64], u: NDArray[np.float64], z1: float,
+                     tl: int) -> None:
+            if half <= 0.0:
+                return
+            n = np.array([-u[1], u[0]])
+            out.append(self._plane(point - half * n, point + half * n, 0.0, z1, 0.0, tl, 0.0, 1.0))
+
         for i in range(len(pts) - 1):
             ca, cb = cum[i], cum[i + 1]
             if cb - ca < 1e-9:
@@ -358,13 +394,14 @@ class _Scene:
                 for c in (g0 - fw, g0, g1, g1 + fw):
                     if ca < c < cb:
                         cuts.add(c)
+                for g in (g0, g1):
+                    if ca - 1e-6 <= g <= cb + 1e-6:
+                        end_face(pts[i] + (g - ca) * u, u, min(d.height, h), ftile)
             edges = sorted(cuts)
             for p, q in zip(edges[:-1], edges[1:], strict=True):
                 if q - p < 1e-6:
                     continue
                 mid = 0.5 * (p + q)
-                a = pts[i] + (p - ca) * u
-                b = pts[i] + (q - ca) * u
                 gap = next((d for d in mine if d.offset < mid < d.offset + d.width), None)
                 jamb = next(
                     (d for d in mine if d.offset - fw < mid < d.offset + d.width + fw), None
@@ -373,16 +410,21 @@ class _Scene:
                     dh = min(gap.height, h)
                     top = min(dh + fw, h)
                     if top > dh:
-                        out.append(self._plane(a, b, dh, top, 0.0, ftile, -p, -1.0))
+                        faces(i, p, q, dh, top, ftile, -p)
                     if h > top:
-                        out.append(self._plane(a, b, top, h, 0.0, tile, offset - p, -1.0))
+                        faces(i, p, q, top, h, tile, offset - p)
                 elif jamb is not None:
                     top = min(min(jamb.height, h) + fw, h)
-                    out.append(self._plane(a, b, 0.0, top, 0.0, ftile, -p, -1.0))
+                    faces(i, p, q, 0.0, top, ftile, -p)
                     if h > top:
-                        out.append(self._plane(a, b, top, h, 0.0, tile, offset - p, -1.0))
+                        faces(i, p, q, top, h, tile, offset - p)
                 else:
-                    out.append(self._plane(a, b, 0.0, h, 0.0, tile, offset - p, -1.0))
+                    faces(i, p, q, 0.0, h, tile, offset - p)
+        if not closed and len(pts) >= 2 and cum[-1] > 1e-9:
+            u0 = (pts[1] - pts[0]) / max(float(np.linalg.norm(pts[1] - pts[0])), 1e-12)
+            u1 = (pts[-1] - pts[-2]) / max(float(np.linalg.norm(pts[-1] - pts[-2])), 1e-12)
+            end_face(pts[0], u0, h, tile)
+            end_face(pts[-1], u1, h, tile)
 
     def _plane(
         self,
@@ -497,6 +539,41 @@ class _Scene:
             corners=corners,
             side_s0=side_s0,
         )
+
+
+def _offset_polyline(
+    pts: NDArray[np.float64], half: float
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Left and right offset polylines (N, 2) at distance ``half``, mitred.
+
+    Interior vertices (and both ends of a closed polyline) get the miter point
+    where the neighbouring offset lines meet; open ends are offset square.
+    """
+    n_pts = len(pts)
+    d = np.diff(pts, axis=0)
+    lens = np.linalg.norm(d, axis=1)
+    u = d / np.maximum(lens, 1e-12)[:, None]
+    normals = np.stack([-u[:, 1], u[:, 0]], axis=1)
+    closed = n_pts > 2 and float(np.linalg.norm(pts[0] - pts[-1])) < 1e-9
+    vn = np.zeros((n_pts, 2))
+    for k in range(n_pts):
+        before = k - 1 if k > 0 else (n_pts - 2 if closed else None)
+        after = k if k < n_pts - 1 else (0 if closed else None)
+        if before is None:
+            vn[k] = normals[after]
+            continue
+        if after is None:
+            vn[k] = normals[before]
+            continue
+        m = normals[before] + normals[after]
+        norm = float(np.linalg.norm(m))
+        if norm < 1e-9:  # the wall doubles back on itself: square end
+            vn[k] = normals[after]
+            continue
+        m /= norm
+        cos_half = max(float(np.dot(m, normals[after])), 0.2)  # limit very sharp miters
+        vn[k] = m / cos_half
+    return pts + half * vn, pts - half * vn
 
 
 def _rect_corners(pose: SE2, size: tuple[float, float]) -> NDArray[np.float64]:

@@ -39,9 +39,11 @@ def cross_wall(
     height: float = 2.6,
     name: str = "w",
     surface: Surface = POSTERS,
+    thickness: float = 0.0,
 ) -> Wall:
-    """A wall across the robot's view at world x, from y_left to y_right."""
-    return Wall(name, np.array([[x, y_left], [x, y_right]]), height, surface)
+    """A wall across the robot's view at world x, from y_left to y_right (a plane when
+    ``thickness`` is 0; otherwise its faces lie thickness/2 either side of x)."""
+    return Wall(name, np.array([[x, y_left], [x, y_right]]), height, surface, thickness)
 
 
 def world_of(*walls: Wall, **kw: Any) -> World:
@@ -100,6 +102,22 @@ def rig(config: Config) -> Rig:
 # --------------------------------------------------------------------------- walls
 
 
+def test_thick_wall_is_seen_at_its_face_and_end(config: Config, rig: Rig) -> None:
+    """Walls are rendered where the robot collides with them: at their faces,
+    thickness/2 from the centre line, with a face across each open end."""
+    cam = rig.stereo.reference
+    k, m = cam.intrinsics, cam.mount
+    centre = int(round(k.cx)), int(round(k.cy))
+    across = cross_wall(m.x + 3.0, thickness=0.2)
+    r = Renderer(world_of(across), rig, quiet(config))
+    assert r.depth("ref", ORIGIN)[centre[1], centre[0]] == pytest.approx(2.9, abs=1e-4)
+    # A wall running straight away from the camera: the ray along it hits its end face.
+    pose = SE2(0.0, -m.y, 0.0)
+    along = Wall("a", np.array([[m.x + 2.0, 0.0], [m.x + 6.0, 0.0]]), 2.6, POSTERS, 0.2)
+    r = Renderer(world_of(along), rig, quiet(config))
+    assert r.depth("ref", pose)[centre[1], centre[0]] == pytest.approx(2.0, abs=1e-4)
+
+
 def test_wall_at_known_distance_has_expected_columns_rows_and_depth(
     config: Config, rig: Rig
 ) -> None:
@@ -129,7 +147,7 @@ def test_wall_at_known_distance_has_expected_columns_rows_and_depth(
 
 
 def test_oblique_wall_depth_equals_ray_plane_intersection(config: Config, rig: Rig) -> None:
-    wall = Wall("w", np.array([[4.0, -3.0], [1.5, 3.0]]), 2.6, PANELS)
+    wall = Wall("w", np.array([[4.0, -3.0], [1.5, 3.0]]), 2.6, PANELS, 0.0)
     r = Renderer(world_of(wall), rig, quiet(config))
     cam = rig.stereo.reference
     k, m = cam.intrinsics, cam.mount
