@@ -156,20 +156,20 @@ def compute_radial_map(
     obstacle = seen & (height_low > cfg.min_height) & (height_low < body_height)
     floor = seen & (height_low <= cfg.min_height)
 
-    # Per column, the min_pixels-th largest obstacle disparity (a robust maximum).
-    obs_d = np.where(obstacle, d, -np.inf)
-    rank = min(cfg.min_pixels, h) - 1
-    row = np.argpartition(-obs_d, rank, axis=0)[rank]
-    col = np.arange(w)
-    has = np.isfinite(obs_d[row, col])
-    cols = col[has]
-    rows = row[has]
-    z = depth[rows, cols]
+    # Per column, the nearest surface: the largest disparity at which at least
+    # min_pixels obstacle pixels agree within the cluster tolerance; its
+    # median is the column's disparity.
+    rows, cols, d_col = nearest_cluster(
+        np.where(obstacle, d, -np.inf), cfg.min_pixels, cfg.cluster_tolerance
+    )
+    z = rays.fb / d_col
     pts = rays.position[:, None] + z[None, :] * rays.q[:, rows, cols]
 
     bearing = rays.bearing.copy()
     rng = np.full(w, np.inf)
-    rng[cols] = dist[rows, cols]
+    rng[cols] = z * rays.q_horizontal[rows, cols]
+    has = np.zeros(w, dtype=bool)
+    has[cols] = True
     bearing[cols] = np.arctan2(pts[1] - origin[1], pts[0] - origin[0])
     free = np.where(floor, dist, 0.0).max(axis=0)
     free = np.where(has, rng, free)
@@ -184,6 +184,39 @@ def compute_radial_map(
         heights=pts[2].copy(),
         max_range=float(cfg.max_range),
     )
+
+
+def nearest_cluster(
+    obs_d: NDArray[np.float64], min_pixels: int, tolerance: float
+) -> tuple[NDArray[np.intp], NDArray[np.intp], NDArray[np.float64]]:
+    """Nearest well-supported disparity per column of ``obs_d`` (H, W).
+
+    ``obs_d`` holds obstacle disparities, -inf elsewhere. For each column the
+    disparities are sorted nearest first; the first run of ``min_pixels``
+    values spanning at most 2 * ``tolerance`` starts the cluster; every value
+    within ``tolerance`` of that run's middle belongs to it. Returns, for the
+    columns with a cluster, a representative row (the member nearest the
+    median), the column index and the cluster's median disparity.
+    """
+    h, w = obs_d.shape
+    m = max(1, min(min_pixels, h))
+    s = -np.sort(-obs_d, axis=0)  # descending; -inf last
+    with np.errstate(invalid="ignore"):
+        span = s[: h - m + 1] - s[m - 1 :]
+    ok = np.isfinite(s[m - 1 :]) & (span <= 2.0 * tolerance)
+    has = ok.any(axis=0)
+    cols = np.flatnonzero(has)
+    if not cols.size:
+        empty = np.zeros(0, dtype=np.intp)
+        return empty, empty, np.zeros(0)
+    first = np.argmax(ok[:, cols], axis=0)
+    centre = s[first + m // 2, cols]
+    member = np.abs(obs_d[:, cols] - centre[None, :]) <= tolerance
+    vals = np.where(member, obs_d[:, cols], np.nan)
+    median = np.nanmedian(vals, axis=0)
+    rows = np.nanargmin(np.where(member, np.abs(obs_d[:, cols] - median[None, :]), np.nan),
+                        axis=0)
+    return rows.astype(np.intp), cols.astype(np.intp), median
 
 
 class RadialMapper:

@@ -123,6 +123,7 @@ class Robot:
         self._manual: _Manual | None = None
         self._task: Task | None = None
         self._task_status = ""
+        self._plan: Any = None
         self._frames: SensorFrames | None = None
         self._layers: dict[str, Any] = {}
         self._home: SE2 | None = None
@@ -272,6 +273,7 @@ class Robot:
         self._manual = None
         self._task = None
         self._task_status = ""
+        self._plan = None
         self._mode = "idle"
 
     def _desired(self, base: BaseState, t: float) -> VelocityCommand:
@@ -286,6 +288,7 @@ class Robot:
         if self._task is not None:
             out = self._task.update(TaskInputs(t=t, base=base, layers=self._layers))
             self._task_status = out.status
+            self._plan = out.display
             if out.done:
                 self._event(t, "info", f"task '{self._task.name}' finished: {out.status}")
                 self._task = None
@@ -358,6 +361,12 @@ class Robot:
             task_status=self._task_status,
             truth_pose=truth_pose,
             truth_trajectory=self._truth_traj.view() if self._truth is not None else None,
-            layers=dict(self._layers),
+            layers=self._published_layers(),
         )
+
+    def _published_layers(self) -> dict[str, Any]:
+        layers = dict(self._layers)
+        if self._plan is not None and self._task is not None:
+            layers["plan"] = self._plan
+        return layers
 

@@ -39,6 +39,9 @@ class TaskOutput:
     """One line for the status panel."""
     done: bool = False
     """True when the task has finished (the runtime then goes idle)."""
+    display: Any = None
+    """The task's plan for the page (a frozen message, e.g. the explore step);
+    published in Snapshot.layers under 'plan'. None: nothing to show."""
 
 
 class Task(Protocol):
