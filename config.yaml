@@ -119,6 +119,7 @@ server:
   image_scale: 1.0
   image_hz: 5.0           # camera images on the page refresh at most this often
   jpeg_quality: 80
+  map_hz: 1.0             # floor maps (occupancy grid, free space) refresh at most this often
 
 perception:
   edges:
@@ -173,7 +174,8 @@ perception:
   radial_map:
     min_height: 0.05
     disparity_noise: 0.3      # px
-    min_pixels: 4             # robust column maximum
+    min_pixels: 4             # pixels that must agree on the nearest surface
+    cluster_tolerance: 0.5    # px; the nearest cluster's median is the range
     max_range: 6.0            # m (disparity 3.2 px with the default head)
 
 mapping:
@@ -184,32 +186,36 @@ mapping:
     open_similarity: 0.4      # a ribbon inside a door below this: open door (0..1)
     min_ribbon: 0.1           # m
     max_ribbon: 4.0           # m
-    max_angle_sigma_deg: 4.0  # direction error of a tentative wall
+    max_angle_sigma_deg: 6.0  # direction error of a tentative wall
     max_depth_sigma: 0.15     # m; worse matches bound no door, add no wall extent
     point_sigma_floor: 0.015  # m (sim: about 1.5 cm at 1-2 m)
     orthogonal: true          # perpendicular walls too (angles modulo 90 deg)
     direction_tolerance_deg: 8.0
     min_direction_support: 2.0  # m of wall to fix the main direction
-    start_views: 10           # views averaged at the start (the robot waits for them)
+    start_views: 20           # views averaged at the start (the robot waits for them)
     start_heading_sigma_deg: 0.2
     heading_correction: true  # the model frame: odometry corrected by the walls
     odom_noise: 0.008         # m after 1 m (sim: 0.01 per wheel / sqrt 2)
+    localise_near: 3.0        # m
     localise_gate: 3.0        # sigmas
-    max_localise_sigma: 0.08  # m across the spine
-    min_spine_views: 3
+    max_localise_sigma: 0.3   # m across the spine
+    min_spine_views: 5
+    min_spine_length: 1.5     # m
     min_localise_points: 4
     heading_noise_deg: 3.5    # deg after 1 m (sim: 0.01 per wheel, 0.235 m wheelbase)
     heading_rot_noise_deg: 1.5  # deg after 1 rad turned (sim: wheel noise + 0.01 rad)
-    heading_meas_floor_deg: 0.15
+    heading_meas_floor_deg: 0.6  # one view's heading error at best (sim: 0.65 deg)
     heading_gate_deg: 6.0
     min_fit_span: 0.5         # m
     spine_gate: 0.08          # m
-    spine_merge: 0.04         # m
+    spine_separation: 0.3     # m
     spine_sigma_floor: 0.005  # m
-    min_spine_support: 0.5    # m
+    min_spine_support: 2.0    # m
     bin_size: 0.05            # m
     min_wall_votes: 2
     door_contrast: 30.0       # grey levels
+    door_max_inner_edges: 2   # a handle, a panel line
+    door_max_std: 15.0        # grey levels
     door_spine_distance: 0.12 # m
     door_max_span: 8
     open_depth: 0.3           # m
@@ -219,20 +225,45 @@ mapping:
     other_min_observations: 2
     max_others: 400
   free_space:
-    resolution: 0.05
+    resolution: 0.05          # m per cell
+    depth_sigmas: 2.0         # matches pulled this many depth sigmas nearer
+    min_range: 0.3            # m from the camera
+    max_range: 8.0            # m; farther matches are pulled in
+    spike_depth: 0.5          # m behind both neighbours ...
+    spike_angle_deg: 8.0      # ... within this bearing: a spike, cut back
+    jump_ratio: 1.3           # far / near range of a depth jump
+    wall_margin: 0.06         # m: pose and rasterisation errors (walls are drawn at their faces)
+    closed_similarity: 0.7    # ribbons alike in both images close the view (0..1)
+    erosion_per_m: 0.003      # m of motion uncertainty per m driven
+    erosion_per_rad: 0.005    # m per rad turned
+    low_band_range: 2.5       # m: the floor band's floor distance (0 = off)
+    low_min_height: 0.08      # m above the floor
+    low_join: 0.8             # m
+    low_radius: 0.1           # m
+    low_min_views: 3
+    low_view_spacing: 0.15    # m (+ rad)
+    carve_radius: 0.05        # m around a well localised match
+    carve_max_sigma: 0.1      # m
+    initial_size: 20.0        # m
+    grow_margin: 5.0          # m
+    max_size: 300.0           # m
   occupancy:
     resolution: 0.05          # m per cell
     initial_size: 20.0        # m, square around the first pose
     max_size: 200.0           # m, the grid grows up to this side
     grow_margin: 5.0          # m added around a reading outside the grid
-    disparity_sigma: 0.3      # px, 1 sigma: range sigma = r^2 / (fx b) * this
-    range_bias: 0.22          # px: radial-map ranges come out short by this disparity
+    max_range: 5.0            # m; sim: cells seen only from 5-6 m are mostly wrong
+    disparity_sigma: 0.15     # px, 1 sigma (sim: radial-map ranges scatter 0.13-0.2 px)
+    range_bias: 0.08          # px: residual near bias of the radial map (sim: +0.08 px measured)
     min_range_sigma: 0.03     # m
-    obstacle_depth: 0.2       # m behind a seen surface assumed solid (walls: 0.2)
-    hit_sigmas: 2.0           # obstacle region from -2 sigma to depth + 2 sigma
+    obstacle_depth: 0.2       # m behind a seen surface taken as solid
+    hit_sigmas: 2.0           # uncertainty region from 2 sigma before the obstacle
     hit_logodds: 0.85         # largest gain of one reading (p 0.7)
-    miss_logodds: 0.4         # largest loss of one reading (p 0.4)
+    miss_logodds: 0.4         # loss of one reading plainly before the obstacle (p 0.4)
     min_evidence: 0.1         # weaker changes are dropped
+    evidence_repeats: 4.0     # one reading's change e takes a cell at most to 4 e
+    edge_columns: 3           # columns each side searched for an occluding edge
+    edge_jump: 0.4            # m: obstacles this far behind such an edge are mixed pixels
     min_logodds: -2.0         # clamp: p >= 0.12, so a freed cell can turn occupied
     max_logodds: 2.5          # clamp: p <= 0.92, so an obstacle that leaves clears
     occupied_threshold: 0.65  # p above: obstacle (ROS map_server default)
@@ -241,7 +272,38 @@ mapping:
 
 planning:
   explore:
-    max_step: 1.0
+    max_step: 1.0             # m, longest move
+    min_step: 0.3             # m
+    step_gain: 1.5            # step = 1.5 x clearance (smaller near obstacles)
+    margin: 0.05              # m beyond the body radius
+    margin_ramp: 0.3          # m
+    plan_resolution: 0.1      # m (2 free-space cells)
+    preferred_clearance: 0.8  # m
+    clearance_weight: 3.0
+    look_distance: 2.5        # m
+    min_look_distance: 0.6    # m
+    gain_radius: 1.0          # m
+    min_frontier: 0.5         # m (value: length x unknown fraction around)
+    max_frontier_gain: 5.0    # m
+    time_offset: 10.0         # s
+    choice_tolerance: 0.1
+    bifurcation_deg: 45.0
+    visited_radius: 0.8       # m
+    max_retries: 3
+    give_up_time: 90.0        # s
+    settle_time: 2.0          # s (the wall model's start views)
+    settle_timeout: 3.0       # s
+    initial_scan_deg: 360.0
+    scan_step_deg: 45.0
+    heading_tolerance_deg: 3.0
+    drive_heading_deg: 20.0
+    turn_gain: 1.5            # 1/s
+    min_turn_rate_frac: 0.1
+    arrive_distance: 0.08     # m
+    lookahead: 0.3            # m
+    bump_radius: 0.2          # m
+    backoff_distance: 0.15    # m
+    backoff_speed: 0.08       # m/s
 
 headless:
   duration: 60.0

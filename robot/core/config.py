@@ -275,6 +275,9 @@ class ServerConfig:
     """Refresh rate of the camera images on the page, Hz (at most rates.ui_hz)."""
     jpeg_quality: int = spec(ge=1, le=100)
     """JPEG quality of the camera images sent to the page, 1-100."""
+    map_hz: float = spec(gt=0.0, le=60.0)
+    """Refresh rate of the map images on the page's floor (occupancy grid, merged
+    free space), Hz: each refresh that changed sends a whole PNG to every page."""
 
 
 # --------------------------------------------------------------------------- perception
@@ -420,8 +423,13 @@ class RadialMapConfig:
     """Disparity uncertainty used for the floor test: a point is an obstacle only
     if it stays above min_height at disparity +- this, pixels (0..4)."""
     min_pixels: int = spec(ge=1, le=64)
-    """The column's obstacle is its min_pixels-th largest obstacle disparity (a
-    maximum robust to min_pixels - 1 stray pixels), pixels (1..64)."""
+    """An obstacle needs at least this many pixels of its column to agree on its
+    disparity (within cluster_tolerance), pixels (1..64)."""
+    cluster_tolerance: float = spec(gt=0.0, le=8.0)
+    """Half-width of the disparity cluster that makes the column's nearest surface,
+    px (0..8). A vertical surface has one depth down a column of a level camera,
+    so its pixels cluster; the cluster's median is an unbiased range where the
+    column maximum would read short."""
     max_range: float = spec(gt=0.0, le=50.0)
     """Points farther than this from the camera are ignored, m (0..50)."""
 
@@ -477,13 +485,19 @@ class WallModelConfig:
     """Correct the odometry heading from the wall directions (the model frame);
     false: the model frame is the odometry frame."""
     odom_noise: float = spec(ge=0.0, le=1.0)
-    """Odometry position noise along the motion, m after 1 m (random walk)."""
+    """Odometry position noise along and across the motion, m after 1 m (random walk;
+    across, on top of what the heading error causes: slip)."""
+    localise_near: float = spec(ge=0.0, le=20.0)
+    """Matches within this range of the camera take part in the first round of
+    the association with the spines (with the wall ribbons' ends), m."""
     localise_gate: float = spec(gt=0.0, le=10.0)
     """A wall point within this many sigmas of a spine is taken to lie on it."""
     max_localise_sigma: float = spec(gt=0.0, le=1.0)
     """Matches whose error across a spine exceeds this do not correct the pose, m."""
     min_spine_views: int = spec(ge=1)
     """Views that must have seen a spine before it corrects the pose (count)."""
+    min_spine_length: float = spec(ge=0.0)
+    """... and the length of wall it must span along its direction, m."""
     min_localise_points: int = spec(ge=1)
     """Wall points on known spines needed to correct the pose against them (count);
     with fewer, the heading is corrected from the main direction."""
@@ -493,16 +507,19 @@ class WallModelConfig:
     heading_rot_noise_deg: float = spec(ge=0.0, le=30.0)
     """Odometry heading noise while turning, degrees after 1 rad turned (random walk)."""
     heading_meas_floor_deg: float = spec(gt=0.0, le=10.0)
-    """Error added to every heading measurement from the walls, degrees (1 sigma)."""
+    """Least error of one view's heading measurement from the walls, degrees (1 sigma):
+    the errors of a view's matches are not independent."""
     heading_gate_deg: float = spec(gt=0.0, le=45.0)
     """Heading measurements farther than this from the prediction are ignored, degrees."""
     min_fit_span: float = spec(ge=0.0, le=20.0)
     """A view's wall group must span this much along its axis to measure the heading, m."""
     spine_gate: float = spec(gt=0.0, le=2.0)
-    """Wall ribbons of a view within this offset form one group; an observation
-    within this (or 3 sigma) of a spine's offset merges into it, m."""
-    spine_merge: float = spec(ge=0.0, le=2.0)
-    """Spines of the same axis and side whose offsets converge within this merge, m."""
+    """Wall ribbons of a view whose offsets differ by less than this form one group
+    (one observation of a spine), m."""
+    spine_separation: float = spec(ge=0.0, le=2.0)
+    """Walls of the same direction and side closer than this are one spine (a
+    recessed door stays in its wall): observations merge into the nearest
+    spine within it, and spines that converge within it merge, m."""
     spine_sigma_floor: float = spec(gt=0.0, le=0.5)
     """Smallest uncertainty of a spine offset and of one observation, m (1 sigma)."""
     min_spine_support: float = spec(ge=0.0)
@@ -513,6 +530,11 @@ class WallModelConfig:
     """Views that must cover a spine bin for it to be wall (count)."""
     door_contrast: float = spec(ge=0.0, le=255.0)
     """Smallest brightness difference between a door's inside and outside, grey levels."""
+    door_max_inner_edges: int = spec(ge=0)
+    """A closed door has at most this many edges between its jambs (a handle);
+    more make a poster or a picture (count)."""
+    door_max_std: float = spec(ge=0.0, le=255.0)
+    """... and grey levels that spread at most this much, grey levels (1 sigma)."""
     door_spine_distance: float = spec(gt=0.0, le=1.0)
     """Door jambs lie within this of a spine, m."""
     door_max_span: int = spec(ge=1, le=64)
@@ -538,6 +560,53 @@ class FreeSpaceConfig:
 
     resolution: float = spec(gt=0.0, le=1.0)
     """Cell size of the merged free-space raster, m."""
+    depth_sigmas: float = spec(ge=0.0, le=10.0)
+    """Each match bounds the view's free space this many depth sigmas nearer
+    than measured (along its ray)."""
+    min_range: float = spec(ge=0.0, le=5.0)
+    """A match bounds the free space at least this far from the camera, m."""
+    max_range: float = spec(gt=0.0, le=100.0)
+    """... and at most this far (farther matches are pulled in), m."""
+    spike_depth: float = spec(ge=0.0, le=100.0)
+    """A match farther than both neighbours by more than this is a spike, m ..."""
+    spike_angle_deg: float = spec(ge=0.0, le=90.0)
+    """... when its neighbours are less than this apart in bearing, degrees."""
+    jump_ratio: float = spec(ge=1.0, le=100.0)
+    """A ribbon whose far end is this many times as far as its near end is a depth
+    jump: the free space keeps to the near range across it."""
+    wall_margin: float = spec(ge=0.0, le=1.0)
+    """Each view's polygon is shrunk by this before it is merged: the wall's
+    thickness in front of its visible plane and the rasteriser's half cell, m."""
+    closed_similarity: float = spec(ge=0.0, le=1.0)
+    """A ribbon alike in both images at least this much closes the view (a wall)
+    for exploration; so does one too narrow for the robot (0..1)."""
+    erosion_per_m: float = spec(ge=0.0, le=1.0)
+    """Growth of the motion uncertainty per metre driven, m per m."""
+    erosion_per_rad: float = spec(ge=0.0, le=1.0)
+    """Growth of the motion uncertainty per radian turned, m per rad."""
+    low_band_range: float = spec(ge=0.0, le=20.0)
+    """The floor band looks at the floor this far ahead, m (0 = no floor band)."""
+    low_min_height: float = spec(ge=0.0, le=2.0)
+    """A floor-band match this high above the floor (at its lowest) is a low obstacle, m."""
+    low_join: float = spec(ge=0.0, le=5.0)
+    """Neighbouring low obstacles closer than this are one object, m."""
+    low_radius: float = spec(ge=0.0, le=1.0)
+    """Low obstacles are kept out of the free space within this, m."""
+    low_min_views: int = spec(ge=1, le=255)
+    """Views that must see a low obstacle in a cell before it counts (count)."""
+    low_view_spacing: float = spec(ge=0.0, le=10.0)
+    """Views count as different for low obstacles when the robot moved this far
+    since the last one (metres plus radians turned)."""
+    carve_radius: float = spec(ge=0.0, le=1.0)
+    """Free space within this of a well localised match is removed, m."""
+    carve_max_sigma: float = spec(ge=0.0, le=5.0)
+    """Matches with a depth uncertainty up to this carve the free space, m (1 sigma)."""
+    initial_size: float = spec(gt=0.0, le=1000.0)
+    """Side of the raster around the first view, m."""
+    grow_margin: float = spec(gt=0.0, le=100.0)
+    """The raster grows by at least this on a side a view reaches beyond, m."""
+    max_size: float = spec(gt=0.0, le=2000.0)
+    """The raster grows up to this on a side, m."""
 
 
 @dataclass(frozen=True)
@@ -553,32 +622,46 @@ class OccupancyConfig:
     >= initial_size); readings beyond are dropped."""
     grow_margin: float = spec(ge=0.0, le=100.0)
     """A reading outside the grid grows it to cover the reading plus this margin, m (0..100)."""
+    max_range: float = spec(gt=0.0, le=50.0)
+    """Radial-map ranges beyond this are not used, m (0..50): a farther obstacle adds
+    nothing and its ray frees space only up to here."""
     disparity_sigma: float = spec(gt=0.0, le=4.0)
     """Disparity error of a radial-map range, 1 sigma, pixels (0..4): the range
     uncertainty is range^2 / (fx * baseline_right) * disparity_sigma."""
     range_bias: float = spec(ge=-2.0, le=2.0)
-    """Mean disparity error of a radial-map range, pixels (-2..2; positive = the range
-    comes out short): the obstacle is expected at the depth of disparity
-    fx * baseline / range - range_bias."""
+    """Mean disparity error of a radial-map range, pixels (-2..2; positive = ranges come
+    out short): the obstacle is expected at the depth of disparity
+    fx * baseline_right / range - range_bias."""
     min_range_sigma: float = spec(gt=0.0, le=1.0)
     """Floor of the range uncertainty, m (0..1)."""
     obstacle_depth: float = spec(gt=0.0, le=2.0)
-    """How far an obstacle is assumed to extend behind its seen surface, m (0..2);
+    """How far an obstacle is taken to extend behind its seen surface, m (0..2);
     farther behind, a reading says nothing (occluded)."""
     hit_sigmas: float = spec(ge=0.5, le=5.0)
-    """The obstacle's uncertainty region spans the expected range -hit_sigmas sigma to
-    +obstacle_depth + hit_sigmas sigma; nearer, the ray is plainly free (0.5..5)."""
+    """The obstacle's uncertainty region starts this many range sigmas before the
+    expected range and ends obstacle_depth behind it; nearer, the ray is plainly
+    free (0.5..5)."""
     hit_logodds: float = spec(gt=0.0, le=5.0)
     """Largest log-odds one reading adds to a cell (0..5)."""
     miss_logodds: float = spec(gt=0.0, le=5.0)
-    """Largest log-odds one reading removes from a cell the ray crosses (0..5)."""
+    """Log-odds one reading removes from a cell plainly before the obstacle; less in
+    the uncertainty region (0..5)."""
     min_evidence: float = spec(ge=0.0, le=5.0)
-    """Changes weaker than this log-odds are not applied (0..5): readings at 10 Hz from
-    nearly one viewpoint are not independent, and weak evidence repeated many times
-    would otherwise pile up as if it were strong."""
+    """Changes weaker than this log-odds are not applied (0..5)."""
+    evidence_repeats: float = spec(ge=1.0, le=100.0)
+    """A reading that changes a cell by e moves its log-odds no further than
+    evidence_repeats * e (1..100): readings at 10 Hz from nearly one viewpoint are
+    not independent, so weak evidence repeated many times must not pile up into
+    certainty; evidence of the other sign still moves the cell at once."""
+    edge_columns: int = spec(ge=0, le=32)
+    """Columns each side searched for an occluding edge (0..32; 0 = no edge test)."""
+    edge_jump: float = spec(gt=0.0, le=10.0)
+    """An obstacle farther than one within edge_columns by more than this lies just
+    beyond an occluding edge, where stereo windows mix foreground and background
+    depths: it adds no obstacle evidence (its ray still frees space up to it), m (0..10)."""
     min_logodds: float = spec(ge=-20.0, lt=0.0)
     """Lower clamp of a cell's log-odds (-20..0): bounds how sure a cell can become
-    free, so that it can turn occupied again when something moves in."""
+    free, so that it turns occupied again when something moves in."""
     max_logodds: float = spec(gt=0.0, le=20.0)
     """Upper clamp of a cell's log-odds (0..20): bounds how sure a cell can become
     occupied, so that it clears again when the obstacle leaves."""
@@ -608,6 +691,73 @@ class ExploreConfig:
 
     max_step: float = spec(gt=0.0)
     """Longest single move, m."""
+    min_step: float = spec(gt=0.0)
+    """Shortest step planned (unless the path ends sooner), m."""
+    step_gain: float = spec(gt=0.0)
+    """Step length per metre of clearance at the robot (smaller steps near obstacles)."""
+    margin: float = spec(ge=0.0, le=1.0)
+    """Clearance beyond the body radius a move keeps from anything not known free, m."""
+    margin_ramp: float = spec(gt=0.0, le=5.0)
+    """Distance over which the margin builds up from the robot's start of a move
+    (where the robot already is, the body radius suffices), m."""
+    plan_resolution: float = spec(gt=0.0, le=1.0)
+    """Cell size of the path search, m (a multiple of the free-space resolution)."""
+    preferred_clearance: float = spec(gt=0.0, le=10.0)
+    """Paths are penalised where the clearance is below this (keep to the middle), m."""
+    clearance_weight: float = spec(ge=0.0)
+    """Extra path cost where the clearance is zero, per metre of path (0 = shortest)."""
+    look_distance: float = spec(gt=0.0, le=20.0)
+    """A frontier is looked at from at most this far, m."""
+    min_look_distance: float = spec(ge=0.0, le=20.0)
+    """... and from at least this far (the camera sees nothing nearer), m."""
+    gain_radius: float = spec(gt=0.0, le=10.0)
+    """A frontier cell's value is the fraction of unknown cells within this of it;
+    a cluster's value is the sum over its cells times the cell size, m."""
+    min_frontier: float = spec(ge=0.0)
+    """Frontier clusters of a smaller value are ignored, m."""
+    max_frontier_gain: float = spec(gt=0.0)
+    """A frontier's value counts up to this, m."""
+    time_offset: float = spec(gt=0.0)
+    """Added to the time to reach a frontier before dividing its value by it, s
+    (larger: prefer long frontiers over near ones)."""
+    choice_tolerance: float = spec(ge=0.0, le=1.0)
+    """Targets within this fraction of the best value are nearly as good ..."""
+    bifurcation_deg: float = spec(ge=0.0, le=180.0)
+    """... and when such targets lie in directions this far apart the free space
+    bifurcates: one branch is chosen at random (seeded), degrees."""
+    visited_radius: float = spec(ge=0.0, le=10.0)
+    """Frontier cells within this of a point looked at are not targeted again, m."""
+    max_retries: int = spec(ge=0, le=20)
+    """Targets tried in turn on one plan when the first step to the best one fails."""
+    give_up_time: float = spec(gt=0.0)
+    """A target not reached within this is given up, s."""
+    settle_time: float = spec(ge=0.0, le=60.0)
+    """The robot stands still this long at the start (the wall model takes its
+    reference from the first views), s."""
+    settle_timeout: float = spec(ge=0.0, le=120.0)
+    """... and at most this long while the wall model is not ready, s."""
+    initial_scan_deg: float = spec(ge=0.0, le=720.0)
+    """Rotation on the spot after settling, to look around, degrees."""
+    scan_step_deg: float = spec(gt=0.0, le=360.0)
+    """Rotation on the spot when there is nothing to move to, before replanning, degrees."""
+    heading_tolerance_deg: float = spec(gt=0.0, le=45.0)
+    """A turn on the spot ends within this of its heading, degrees."""
+    drive_heading_deg: float = spec(gt=0.0, le=90.0)
+    """Beyond this heading error the robot turns on the spot instead of driving, degrees."""
+    turn_gain: float = spec(gt=0.0)
+    """Turn rate per radian of heading error, 1/s (clipped to the turn-rate limit)."""
+    min_turn_rate_frac: float = spec(ge=0.0, le=1.0)
+    """Least turn rate of a turn on the spot, fraction of the limit."""
+    arrive_distance: float = spec(gt=0.0, le=1.0)
+    """A move ends within this of its waypoint, m."""
+    lookahead: float = spec(gt=0.0, le=5.0)
+    """The next move is planned this far before the waypoint (no stop in between), m."""
+    bump_radius: float = spec(gt=0.0, le=2.0)
+    """Radius of the obstacle remembered where the robot bumped, m."""
+    backoff_distance: float = spec(ge=0.0, le=2.0)
+    """Distance backed off after a bump, m."""
+    backoff_speed: float = spec(gt=0.0, le=1.0)
+    """Speed of backing off, m/s."""
 
 
 @dataclass(frozen=True)
