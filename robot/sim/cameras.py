@@ -9,7 +9,7 @@ evaluation.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Collection
 
 import numpy as np
 from numpy.typing import NDArray
@@ -23,11 +23,19 @@ from robot.sim.tray import Tray
 from robot.sim.world import World
 
 
+CAMERA_NAMES = ("ref", "right", "top", "colour", "tray")
+"""Every camera of the simulated rig."""
+
+
 class SimCameras:
     """Camera rig of the simulated robot, rendered from the world.
 
     ``pose_fn`` returns the robot's true pose (world frame) at the moment of
     a grab; ``rng`` drives the image noise (same seed, same images).
+    ``cameras`` names the cameras to render (default: all of
+    :data:`CAMERA_NAMES`); the reference and right images are always made.
+    Headless runs render only what their stages read: the images nobody
+    looks at cost as much time as the rest of the loop.
     """
 
     def __init__(
@@ -37,7 +45,16 @@ class SimCameras:
         pose_fn: Callable[[], SE2],
         rng: np.random.Generator,
         tray: Tray | None = None,
+        cameras: Collection[str] | None = None,
     ) -> None:
+        wanted = set(CAMERA_NAMES if cameras is None else cameras)
+        unknown = wanted - set(CAMERA_NAMES)
+        if unknown:
+            raise ValueError(
+                f"SimCameras: unknown cameras {sorted(unknown)} (known: {', '.join(CAMERA_NAMES)})"
+            )
+        self.cameras = frozenset(wanted | {"ref", "right"})
+        """The cameras rendered on each grab."""
         self.rig = Rig.from_config(config.rig)
         self.renderer = Renderer(world, self.rig, config.sim)
         """The renderer (for ground truth of any pose)."""
@@ -62,26 +79,24 @@ class SimCameras:
         if self._next_t is not None and t < self._next_t - 1e-9:
             return None
         pose = self._pose_fn()
-        views = self.renderer.render(pose, t, self._rng)
+        r, rng, want = self.renderer, self._rng, self.cameras
+        cast = r.cast(pose)
+        ref = r.grey("ref", cast, t, rng)
+        right = r.grey("right", cast, t, rng)
+        top = r.grey("top", cast, t, rng) if "top" in want and "top" in r.camera_names else None
+        colour = r.colour(cast, t, rng) if "colour" in want else None
         tray = None
-        if self.tray is not None:
-            tray = self.tray.render(self.rig.tray, self._rng, self._noise)
+        if self.tray is not None and "tray" in want:
+            tray = self.tray.render(self.rig.tray, rng, self._noise)
         if self._next_t is None or t - self._next_t >= self._period:
             self._next_t = t + self._period
         else:
             self._next_t += self._period
         self._last_t = t
-        self._last_cast = views.cast
+        self._last_cast = cast
         self._sets += 1
         return SensorFrames(
-            t=t,
-            ref=views.ref,
-            right=views.right,
-            top=views.top,
-            colour=views.colour,
-            tray=tray,
-            colour_t=t,
-            tray_t=t,
+            t=t, ref=ref, right=right, top=top, colour=colour, tray=tray, colour_t=t, tray_t=t
         )
 
     def health(self) -> DeviceHealth:

@@ -82,3 +82,14 @@ def test_same_seed_same_frames(config: Config, world: World) -> None:
     for name in ("ref", "right", "top", "colour", "tray"):
         assert np.array_equal(getattr(a, name), getattr(b, name))
         assert not np.array_equal(getattr(a, name), getattr(c, name))
+
+
+def test_only_the_requested_cameras_are_rendered(config: Config, world: World) -> None:
+    rng = np.random.default_rng(0)
+    cams = SimCameras(config, world, lambda: SE2(), rng, tray=Tray.full(rng), cameras={"top"})
+    f = cams.grab(0.0)
+    assert f is not None and f.top is not None
+    assert f.colour is None and f.tray is None
+    assert cams.cameras == {"ref", "right", "top"}
+    with pytest.raises(ValueError, match="unknown cameras"):
+        SimCameras(config, world, lambda: SE2(), rng, cameras={"thermal"})
