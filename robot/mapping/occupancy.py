@@ -1,0 +1,592 @@
+"""Occupancy grid from radial maps (Jose, section 4.1.1; Moravec and Elfes).
+
+A 2D grid in the odometry frame holds the log-odds that each cell is
+occupied; every cell starts at 0 (probability 50%). Each radial map, placed
+at the robot's odometry pose, is one sensor reading; its inverse sensor
+model, per image column:
+
+- Uncertainty region. Stereo range error grows with the square of the
+  range: a disparity error ``disparity_sigma`` gives ``sigma_r = r^2 /
+  (fx * baseline) * disparity_sigma`` (floored at ``min_range_sigma``). The
+  radial map's column maximum of noisy disparities reads ranges short, so
+  the obstacle is expected at the depth of the reported disparity less
+  ``range_bias``. With the surface at D ~ N(r, sigma_r) and the obstacle
+  solid for ``obstacle_depth`` behind it, a cell at distance s along the ray
+  is free when D > s, occupied when it lies in the obstacle and occluded
+  (no information) behind that (:func:`ray_logodds`). From ``hit_sigmas``
+  sigmas before the expected range to ``obstacle_depth`` behind it the
+  probability rises smoothly from free to occupied; a single reading moves a
+  cell by at most ``hit_logodds`` up or ``miss_logodds`` down.
+- Free ray. Nearer than the region the ray is plainly free (``-miss_logodds``),
+  from where the level head's view reaches down to ``low_obstacle_height``
+  (nearer, it looks over low obstacles). A column without an obstacle is
+  free up to its free extent less the same margin. Only cells wholly inside
+  the seen region are freed, so a ray grazing a surface does not free the
+  cells the surface cuts.
+- Obstacles are judged at the far side of each cell along the ray (a cell
+  is occupied when an obstacle reaches into any part of it, as in the true
+  map). A cell several columns touch takes the largest change: an obstacle
+  seen by one column is not erased by its neighbour's ray.
+- Readings beyond ``max_range`` and obstacles just beyond an occluding edge
+  (stereo windows there mix foreground and background depths) add no
+  obstacle evidence.
+
+Readings at 10 Hz from nearly one viewpoint are far from independent: a
+change ``e`` takes a cell no further than ``evidence_repeats * e``
+(:func:`integrate`), and changes below ``min_evidence`` are dropped, so weak
+evidence repeated many times does not pile up into certainty. Log-odds are
+clamped to ``[min_logodds, max_logodds]``: probabilities stay bounded and a
+cell flips within a few readings when an obstacle appears or leaves.
+Obstacles are the cells above ``occupied_threshold``, free space the cells
+below ``free_threshold``; the rest is unknown.
+
+Vectorised: the seen region of a reading is one polygon filled with
+``cv2.fillPoly`` and eroded by one cell; the uncertainty regions are sampled
+at half-cell steps along every column in one array operation. The grid grows
+in steps (``grow_margin``) when a reading reaches beyond it, up to
+``max_size``; its origin always lies on a multiple of the resolution, so its
+cells line up with any grid of that resolution anchored at the frame origin.
+
+Maps are saved and loaded in the ROS map_server format (trinary,
+occupied_thresh 0.65, free_thresh 0.196) through :mod:`robot.core.gridmap`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from functools import cached_property
+from pathlib import Path
+
+import cv2
+import numpy as np
+from numpy.typing import NDArray
+from scipy.special import ndtr
+
+from robot.core.camera import TrinocularHead
+from robot.core.config import OccupancyConfig
+from robot.core.errors import MapError
+from robot.core.geometry import SE2
+from robot.core.gridmap import FREE, OCCUPIED, UNKNOWN, GridMap, load_ros_map, save_ros_map
+from robot.perception.radial_map import RadialMap
+
+_SHIFT = 4
+"""Fractional bits of the polygon vertices given to cv2.fillPoly (1/16 cell)."""
+_CELL_NEIGHBOURS = np.ones((3, 3), dtype=np.uint8)
+"""A cell and its eight neighbours."""
+_ROS_OCCUPIED = 0.65
+"""occupied_thresh of the saved ROS map."""
+_ROS_FREE = 0.196
+"""free_thresh of the saved ROS map."""
+
+
+def logit(p: float) -> float:
+    """Log-odds of a probability in (0, 1)."""
+    return math.log(p / (1.0 - p))
+
+
+# --------------------------------------------------------------------------- message
+
+
+@dataclass(frozen=True)
+class OccupancyGrid:
+    """The occupancy grid at one instant (odometry frame, axis-aligned).
+
+    Layout as :class:`robot.core.gridmap.GridMap`: ``log_odds[i, j]`` is the
+    cell whose lower-left corner is at ``origin + (j, i) * resolution``.
+    """
+
+    t: float
+    """Time of the last reading integrated, s."""
+    log_odds: NDArray[np.float32]
+    """(H, W) log-odds of occupancy, row i along +y, column j along +x; 0 = 50%."""
+    resolution: float
+    """Cell size, m."""
+    origin: tuple[float, float]
+    """Odometry-frame position (x, y) of the lower-left corner of cell (0, 0), m."""
+    occupied_logodds: float
+    """Cells above this log-odds are obstacles."""
+    free_logodds: float
+    """Cells below this log-odds are free."""
+    updates: int = 0
+    """Readings integrated so far."""
+
+    def __post_init__(self) -> None:
+        lo = self.log_odds
+        if not isinstance(lo, np.ndarray) or lo.ndim != 2 or lo.size == 0:
+            got = getattr(lo, "shape", type(lo).__name__)
+            raise ValueError(f"OccupancyGrid.log_odds must be a non-empty 2D array, got {got}")
+        if not (self.resolution > 0 and math.isfinite(self.resolution)):
+            raise ValueError(f"OccupancyGrid.resolution must be positive, got {self.resolution}")
+        if not self.free_logodds < self.occupied_logodds:
+            raise ValueError(
+                "OccupancyGrid: free_logodds must be below occupied_logodds, got "
+                f"{self.free_logodds} and {self.occupied_logodds}"
+            )
+        lo.flags.writeable = False
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        """(H, W) cells."""
+        return (int(self.log_odds.shape[0]), int(self.log_odds.shape[1]))
+
+    @cached_property
+    def probability(self) -> NDArray[np.float32]:
+        """(H, W) probability of occupancy, 0..1."""
+        return (1.0 / (1.0 + np.exp(-self.log_odds))).astype(np.float32)
+
+    @cached_property
+    def occupied(self) -> NDArray[np.bool_]:
+        """(H, W) obstacle cells (probability above the occupied threshold)."""
+        return self.log_odds > self.occupied_logodds
+
+    @cached_property
+    def free(self) -> NDArray[np.bool_]:
+        """(H, W) free cells (probability below the free threshold)."""
+        return self.log_odds < self.free_logodds
+
+    @cached_property
+    def unknown(self) -> NDArray[np.bool_]:
+        """(H, W) cells neither occupied nor free."""
+        return ~(self.occupied | self.free)
+
+    def world_to_cell(
+        self, xy: NDArray[np.floating]
+    ) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+        """Row and column (may lie outside the grid) of odometry-frame points (N, 2)."""
+        p = np.atleast_2d(np.asarray(xy, dtype=np.float64))
+        return (
+            np.floor((p[:, 1] - self.origin[1]) / self.resolution).astype(np.int64),
+            np.floor((p[:, 0] - self.origin[0]) / self.resolution).astype(np.int64),
+        )
+
+    def to_gridmap(self) -> GridMap:
+        """The grid as a ROS-style GridMap with the same three classes.
+
+        Occupied cells get 65..100 and free cells 0..20 (their probability in
+        percent, clipped into the class), every other cell -1 (unknown), so
+        ``GridMap.occupied/free/unknown`` equal this grid's masks whatever the
+        configured thresholds.
+        """
+        pct = np.rint(100.0 * self.probability)
+        cells = np.full(self.shape, UNKNOWN, dtype=np.int8)
+        occ_lo = round(_ROS_OCCUPIED * 100)
+        free_hi = round(_ROS_FREE * 100)
+        cells[self.occupied] = np.clip(pct[self.occupied], occ_lo, OCCUPIED).astype(np.int8)
+        cells[self.free] = np.clip(pct[self.free], FREE, free_hi).astype(np.int8)
+        return GridMap(
+            cells, self.resolution, (self.origin[0], self.origin[1], 0.0), _ROS_OCCUPIED, _ROS_FREE
+        )
+
+    @staticmethod
+    def from_gridmap(
+        grid: GridMap, cfg: OccupancyConfig, t: float = 0.0, source: str | Path = "GridMap"
+    ) -> OccupancyGrid:
+        """A grid from a GridMap (e.g. a loaded ROS map) with the same three classes.
+
+        Occupied cells get ``max_logodds``, free cells ``min_logodds`` and
+        unknown cells 0; graded cells in between (ROS ``scale`` mode) keep
+        their probability, clamped into the class they belong to.
+        """
+        _check_config(cfg)
+        ox, oy, yaw = grid.origin
+        if abs(yaw) > 1e-12:
+            raise MapError(source, "origin", f"the occupancy grid needs yaw 0, got {yaw} rad")
+        if abs(grid.resolution - cfg.resolution) > 1e-9 * cfg.resolution:
+            raise MapError(
+                source,
+                "resolution",
+                f"map has {grid.resolution} m cells, mapping.occupancy.resolution is "
+                f"{cfg.resolution} m",
+            )
+        occ_l = logit(cfg.occupied_threshold)
+        free_l = logit(cfg.free_threshold)
+        cells = grid.cells.astype(np.float64)
+        p = np.clip(cells / 100.0, 1e-6, 1.0 - 1e-6)
+        lo = np.log(p / (1.0 - p))
+        out = np.zeros(grid.shape, dtype=np.float32)
+        occ, free = grid.occupied, grid.free
+        # Keep each class: occupied strictly above its threshold, free strictly below.
+        out[occ] = np.clip(lo[occ], np.nextafter(occ_l, np.inf), cfg.max_logodds)
+        out[free] = np.clip(lo[free], cfg.min_logodds, np.nextafter(free_l, -np.inf))
+        return OccupancyGrid(
+            t=float(t),
+            log_odds=out,
+            resolution=float(grid.resolution),
+            origin=(float(ox), float(oy)),
+            occupied_logodds=occ_l,
+            free_logodds=free_l,
+        )
+
+
+def save_grid(grid: OccupancyGrid, directory: str | Path, name: str = "map") -> Path:
+    """Write ``name.yaml`` + ``name.pgm`` in the ROS map_server format; return the yaml path."""
+    return save_ros_map(grid.to_gridmap(), directory, name)
+
+
+def load_grid(yaml_path: str | Path, cfg: OccupancyConfig) -> OccupancyGrid:
+    """Load a ROS map_server map as an occupancy grid (see OccupancyGrid.from_gridmap)."""
+    return OccupancyGrid.from_gridmap(load_ros_map(yaml_path), cfg, source=yaml_path)
+
+
+# --------------------------------------------------------------------------- sensor model
+
+
+def range_sigma(r: NDArray[np.floating], fb: float, cfg: OccupancyConfig) -> NDArray[np.float64]:
+    """Range uncertainty (1 sigma, m) of stereo ranges ``r`` (m); ``fb`` = fx * baseline, px m."""
+    rr = np.asarray(r, dtype=np.float64)
+    return np.hypot(cfg.min_range_sigma, rr * rr / fb * cfg.disparity_sigma)
+
+
+def near_limit(head: TrinocularHead, height: float) -> float:
+    """Horizontal distance from the reference camera at which its lowest image row
+    reaches down to ``height`` above the floor, m (0 when it always does; inf when
+    it never does)."""
+    cam = head.reference
+    k = cam.intrinsics
+    ray = k.backproject(np.array([[k.cx, k.height - 1.0]]), np.array([1.0]))
+    d = cam.mount.rotation() @ ray[0]
+    drop = cam.mount.z - height
+    if drop <= 0:
+        return 0.0
+    slope = -d[2] / math.hypot(d[0], d[1])
+    if slope <= 0:
+        return math.inf
+    return drop / slope
+
+
+def expected_range(r: NDArray[np.floating], fb: float, bias: float) -> NDArray[np.float64]:
+    """Where an obstacle reported at range ``r`` (m) is expected, m: the depth of the
+    reported disparity less ``bias`` pixels (inf when that leaves no disparity)."""
+    d = fb / np.asarray(r, dtype=np.float64) - bias
+    with np.errstate(divide="ignore"):
+        return np.where(d > 0, fb / np.where(d > 0, d, 1.0), np.inf)
+
+
+def ray_logodds(
+    s: NDArray[np.floating],
+    r: NDArray[np.floating],
+    sigma: NDArray[np.floating],
+    cfg: OccupancyConfig,
+) -> NDArray[np.float64]:
+    """Log-odds change of a cell at distance ``s`` along a ray whose obstacle is
+    expected at ``r`` with uncertainty ``sigma`` (all m, broadcast together).
+
+    With the surface at D ~ N(r, sigma) and the obstacle solid from D to
+    D + obstacle_depth, the cell is free when D > s, occupied when
+    D <= s <= D + depth and occluded (50%) when s > D + depth:
+    q = P(occupied) = Phi(z) - Phi(z - depth / sigma) / 2, z = (s - r) / sigma.
+    A single reading is never certain: q is scaled linearly into
+    [p_miss, p_hit], the probabilities of ``miss_logodds`` and ``hit_logodds``,
+    so a cell just before the expected surface gets weak free evidence and one
+    far before it the full ``-miss_logodds``.
+    """
+    z = (np.asarray(s, dtype=np.float64) - r) / sigma
+    q = ndtr(z) - 0.5 * ndtr(z - cfg.obstacle_depth / sigma)
+    p_miss = 1.0 / (1.0 + math.exp(cfg.miss_logodds))
+    qc = np.clip(q, 1e-9, 1.0 - 1e-9)
+    occupied = np.minimum(np.log(qc / (1.0 - qc)), cfg.hit_logodds)
+    p = 0.5 + (q - 0.5) * (1.0 - 2.0 * p_miss)
+    return np.where(q < 0.5, np.log(p / (1.0 - p)), occupied)
+
+
+def beyond_edge(r: NDArray[np.float64], columns: int, jump: float) -> NDArray[np.bool_]:
+    """(W,) columns whose range ``r`` (m, inf = none) exceeds that of a column within
+    ``columns`` on either side by more than ``jump``: just beyond an occluding edge."""
+    nearest = np.full_like(r, np.inf)
+    for k in range(1, columns + 1):
+        nearest[k:] = np.minimum(nearest[k:], r[:-k])
+        nearest[:-k] = np.minimum(nearest[:-k], r[k:])
+    with np.errstate(invalid="ignore"):
+        return np.isfinite(r) & (r - nearest > jump)
+
+
+@dataclass(frozen=True)
+class Reading:
+    """One radial map rasterised for a grid: the log-odds change of each cell it touches."""
+
+    box: tuple[int, int, int, int]
+    """(i0, i1, j0, j1) cell window of the grid the reading touches."""
+    delta: NDArray[np.float32]
+    """(i1 - i0, j1 - j0) log-odds change per cell (0 = untouched)."""
+
+
+def rasterise(
+    radial: RadialMap,
+    pose: SE2,
+    origin: tuple[float, float],
+    resolution: float,
+    fb: float,
+    cfg: OccupancyConfig,
+    near: float,
+) -> Reading | None:
+    """The log-odds change a radial map at ``pose`` makes to a grid anchored at ``origin``.
+
+    ``fb`` is fx * baseline_right (px m), ``near`` the distance from the camera
+    where the free rays start (m). Returns None when the reading holds nothing.
+
+    The seen region is one polygon: from the near limit out to each column's
+    expected obstacle (or, without one, to its free extent less ``hit_sigmas``
+    sigmas; never beyond ``max_range``). A cell is freed only when all of it
+    lies inside (the polygon's mask eroded by one cell). Along each column
+    with an obstacle :func:`ray_logodds` is sampled every half cell from
+    ``hit_sigmas`` sigmas before the obstacle to ``obstacle_depth`` behind
+    it, each sample judged at the far side of its cell; a cell takes its
+    largest sample, and negative samples apply only inside the freed region.
+    Changes weaker than ``min_evidence`` are dropped.
+    """
+    res = float(resolution)
+    o = pose.apply(radial.origin)
+    ang = radial.bearing + pose.theta
+    c, s = np.cos(ang), np.sin(ang)
+    has = np.isfinite(radial.range)
+    r = np.where(has, expected_range(np.where(has, radial.range, 1.0), fb, cfg.range_bias), np.inf)
+    has &= np.isfinite(r)
+    extent = np.where(has, r, radial.free_range)
+    sigma = range_sigma(extent, fb, cfg)
+    end = np.where(has, r, extent - cfg.hit_sigmas * sigma)
+    # Beyond max_range: no obstacle, and free space only as far as max_range.
+    far = extent > cfg.max_range
+    end[far] = np.minimum(extent[far] - cfg.hit_sigmas * sigma[far], cfg.max_range)
+    has &= ~far
+    end = np.maximum(end, near)
+    end[~np.isfinite(end)] = near
+
+    hc = np.flatnonzero(has & ~beyond_edge(r, cfg.edge_columns, cfg.edge_jump))
+    hx = hy = hv = np.zeros(0)
+    if hc.size:
+        lo = np.maximum(r[hc] - cfg.hit_sigmas * sigma[hc], 0.0)
+        hi = r[hc] + cfg.obstacle_depth
+        n = int(math.ceil(float((hi - lo).max()) / (0.5 * res))) + 1
+        u = np.linspace(0.0, 1.0, n)
+        dist = lo[:, None] + (hi - lo)[:, None] * u[None, :]
+        hx = (o[0] + dist * c[hc, None]).ravel()
+        hy = (o[1] + dist * s[hc, None]).ravel()
+        reach = 0.5 * res * (np.abs(c[hc]) + np.abs(s[hc]))
+        value = ray_logodds(dist + reach[:, None], r[hc, None], sigma[hc, None], cfg)
+        value[np.abs(value) < cfg.min_evidence] = 0.0
+        hv = value.ravel()
+
+    free_any = math.isfinite(near) and bool(np.any(end > near))
+    if not hc.size and not free_any:
+        return None
+    # Polygon: the near arc, then the far ends back along the columns.
+    if free_any:
+        px = np.concatenate([o[0] + near * c, (o[0] + end * c)[::-1]])
+        py = np.concatenate([o[1] + near * s, (o[1] + end * s)[::-1]])
+    else:
+        px = py = np.zeros(0)
+    # Cell coordinates (pixel centres at integers, as cv2 expects), one cell of margin.
+    gx = (np.concatenate([px, hx]) - origin[0]) / res - 0.5
+    gy = (np.concatenate([py, hy]) - origin[1]) / res - 0.5
+    j0, j1 = math.floor(gx.min()) - 1, math.ceil(gx.max()) + 2
+    i0, i1 = math.floor(gy.min()) - 1, math.ceil(gy.max()) + 2
+    shape = (i1 - i0, j1 - j0)
+
+    seen = np.zeros(shape, dtype=np.uint8)
+    if free_any:
+        poly = np.stack([gx[: px.size] - j0, gy[: px.size] - i0], axis=-1)
+        pts = np.rint(poly * (1 << _SHIFT)).astype(np.int32)
+        cv2.fillPoly(seen, [pts], 1, lineType=cv2.LINE_8, shift=_SHIFT)
+    free = cv2.erode(seen, _CELL_NEIGHBOURS).view(bool)
+    delta = np.where(free, np.float32(-cfg.miss_logodds), np.float32(0.0))
+    if hc.size:
+        hj = np.rint(gx[px.size :]).astype(np.int64) - j0
+        hi_ = np.rint(gy[px.size :]).astype(np.int64) - i0
+        band = np.full(shape, -np.inf, dtype=np.float32)
+        np.maximum.at(band.ravel(), hi_ * shape[1] + hj, hv.astype(np.float32))
+        use = (band > 0) | (free & (band > -np.inf))
+        delta[use] = band[use]
+    return Reading((i0, i1, j0, j1), delta.astype(np.float32, copy=False))
+
+
+def integrate(
+    log_odds: NDArray[np.float32], delta: NDArray[np.float32], cfg: OccupancyConfig
+) -> NDArray[np.float32]:
+    """Cells' log-odds after a reading's changes ``delta`` (same shape).
+
+    Evidence adds up, but a change ``e`` takes a cell no further than
+    ``evidence_repeats * e`` on its own: a cell already beyond that keeps its
+    value, evidence of the other sign moves it at once. The result is clamped
+    to [min_logodds, max_logodds].
+    """
+    added = log_odds + delta
+    cap = np.float32(cfg.evidence_repeats) * delta
+    out = np.where(
+        delta >= 0,
+        np.maximum(log_odds, np.minimum(added, cap)),
+        np.minimum(log_odds, np.maximum(added, cap)),
+    )
+    return np.clip(out, cfg.min_logodds, cfg.max_logodds).astype(np.float32, copy=False)
+
+
+# --------------------------------------------------------------------------- stage
+
+
+def _check_config(cfg: OccupancyConfig) -> None:
+    if not cfg.min_logodds < logit(cfg.free_threshold):
+        raise ValueError(
+            f"mapping.occupancy: min_logodds {cfg.min_logodds} must lie below the log-odds "
+            f"of free_threshold ({logit(cfg.free_threshold):.3f}), or no cell could be free"
+        )
+    if not cfg.max_logodds > logit(cfg.occupied_threshold):
+        raise ValueError(
+            f"mapping.occupancy: max_logodds {cfg.max_logodds} must exceed the log-odds of "
+            f"occupied_threshold ({logit(cfg.occupied_threshold):.3f}), or no cell could be "
+            "occupied"
+        )
+    if cfg.max_size < cfg.initial_size:
+        raise ValueError(
+            f"mapping.occupancy: max_size {cfg.max_size} m must be >= initial_size "
+            f"{cfg.initial_size} m"
+        )
+
+
+class OccupancyMapper:
+    """Pipeline stage: radial maps at odometry poses -> occupancy grid.
+
+    ``head`` is the stereo head the radial maps come from (its f * b sets the
+    range uncertainty, its lowest image row the near limit of the free rays).
+    """
+
+    def __init__(self, cfg: OccupancyConfig, head: TrinocularHead) -> None:
+        _check_config(cfg)
+        self.cfg = cfg
+        self.head = head
+        self.fb = float(head.intrinsics.fx * head.baseline_right)
+        """fx * baseline_right, px m."""
+        self.near = near_limit(head, cfg.low_obstacle_height)
+        """Free rays start this far from the camera, m."""
+        self._occ_l = logit(cfg.occupied_threshold)
+        self._free_l = logit(cfg.free_threshold)
+        self.reset()
+
+    def reset(self, start: OccupancyGrid | None = None) -> None:
+        """Forget the map, or start from ``start`` (e.g. a loaded map)."""
+        self._L: NDArray[np.float32] | None = None
+        self._cell0 = (0, 0)  # (column, row) of cell (0, 0) counted from the frame origin
+        self._updates = 0
+        self._t = 0.0
+        if start is not None:
+            if abs(start.resolution - self.cfg.resolution) > 1e-9 * self.cfg.resolution:
+                raise ValueError(
+                    f"OccupancyMapper.reset: grid has {start.resolution} m cells, "
+                    f"config {self.cfg.resolution} m"
+                )
+            self._L = np.clip(start.log_odds, self.cfg.min_logodds, self.cfg.max_logodds).astype(
+                np.float32
+            )
+            res = self.cfg.resolution
+            cj, ci = round(start.origin[0] / res), round(start.origin[1] / res)
+            if max(abs(cj * res - start.origin[0]), abs(ci * res - start.origin[1])) > 1e-6:
+                raise ValueError(
+                    f"OccupancyMapper.reset: grid origin {start.origin} must lie on a "
+                    f"multiple of the resolution {res} m"
+                )
+            self._cell0 = (cj, ci)
+            self._t = start.t
+
+    @property
+    def grid(self) -> OccupancyGrid | None:
+        """The current grid (a copy), None before the first reading."""
+        return None if self._L is None else self._message()
+
+    def update(self, radial: RadialMap, odom_pose: SE2, t: float) -> OccupancyGrid:
+        """Integrate one radial map taken at ``odom_pose`` (odometry frame)."""
+        if not isinstance(radial, RadialMap):
+            raise ValueError(
+                f"OccupancyMapper.update: expected a RadialMap, got {type(radial).__name__}"
+            )
+        if not isinstance(odom_pose, SE2):
+            raise ValueError(
+                f"OccupancyMapper.update: odom_pose must be an SE2, got {type(odom_pose).__name__}"
+            )
+        if not math.isfinite(t):
+            raise ValueError(f"OccupancyMapper.update: t must be finite, got {t}")
+        w = radial.width
+        for name in ("bearing", "range", "free_range"):
+            a = getattr(radial, name)
+            if not isinstance(a, np.ndarray) or a.shape != (w,):
+                raise ValueError(f"OccupancyMapper.update: radial.{name} must be ({w},)")
+        if np.isnan(radial.range).any() or np.isnan(radial.free_range).any():
+            raise ValueError("OccupancyMapper.update: radial map ranges contain NaN")
+        if not np.isfinite(radial.bearing).all() or not np.isfinite(radial.origin).all():
+            raise ValueError("OccupancyMapper.update: radial map bearings/origin must be finite")
+        if (radial.range < 0).any() or (radial.free_range < 0).any():
+            raise ValueError("OccupancyMapper.update: radial map ranges must be >= 0")
+
+        if self._L is None:
+            self._allocate(odom_pose)
+        assert self._L is not None
+        reading = rasterise(
+            radial, odom_pose, self._origin(), self.cfg.resolution, self.fb, self.cfg, self.near
+        )
+        if reading is not None:
+            reading = self._fit(reading)
+        if reading is not None:
+            i0, i1, j0, j1 = reading.box
+            sub = self._L[i0:i1, j0:j1]
+            sub[...] = integrate(sub, reading.delta, self.cfg)
+        self._updates += 1
+        self._t = float(t)
+        return self._message()
+
+    # ------------------------------------------------------------------ internals
+
+    def _origin(self) -> tuple[float, float]:
+        res = self.cfg.resolution
+        return (self._cell0[0] * res, self._cell0[1] * res)
+
+    def _message(self) -> OccupancyGrid:
+        assert self._L is not None
+        return OccupancyGrid(
+            t=self._t,
+            log_odds=self._L.copy(),
+            resolution=self.cfg.resolution,
+            origin=self._origin(),
+            occupied_logodds=self._occ_l,
+            free_logodds=self._free_l,
+            updates=self._updates,
+        )
+
+    def _allocate(self, pose: SE2) -> None:
+        res = self.cfg.resolution
+        n = max(1, int(math.ceil(self.cfg.initial_size / res)))
+        self._cell0 = (math.floor(pose.x / res) - n // 2, math.floor(pose.y / res) - n // 2)
+        self._L = np.zeros((n, n), dtype=np.float32)
+
+    def _fit(self, reading: Reading) -> Reading | None:
+        """Grow the grid to hold ``reading`` (within max_size) and clip the reading to it."""
+        assert self._L is not None
+        res = self.cfg.resolution
+        h, w = self._L.shape
+        i0, i1, j0, j1 = reading.box
+        if i0 < 0 or j0 < 0 or i1 > h or j1 > w:
+            margin = int(math.ceil(self.cfg.grow_margin / res))
+            limit = max(h, w, int(self.cfg.max_size / res))
+            add_lo_i = max(0, -i0 + margin) if i0 < 0 else 0
+            add_hi_i = max(0, i1 - h + margin) if i1 > h else 0
+            add_lo_j = max(0, -j0 + margin) if j0 < 0 else 0
+            add_hi_j = max(0, j1 - w + margin) if j1 > w else 0
+            # Within max_size: trim the growth, the far side first.
+            over_i = h + add_lo_i + add_hi_i - limit
+            if over_i > 0:
+                cut = min(add_hi_i, over_i)
+                add_hi_i -= cut
+                add_lo_i -= min(add_lo_i, over_i - cut)
+            over_j = w + add_lo_j + add_hi_j - limit
+            if over_j > 0:
+                cut = min(add_hi_j, over_j)
+                add_hi_j -= cut
+                add_lo_j -= min(add_lo_j, over_j - cut)
+            if add_lo_i or add_hi_i or add_lo_j or add_hi_j:
+                self._L = np.pad(self._L, ((add_lo_i, add_hi_i), (add_lo_j, add_hi_j)))
+                self._cell0 = (self._cell0[0] - add_lo_j, self._cell0[1] - add_lo_i)
+                i0, i1, j0, j1 = i0 + add_lo_i, i1 + add_lo_i, j0 + add_lo_j, j1 + add_lo_j
+                h, w = self._L.shape
+        # Clip to the grid (readings beyond max_size are dropped).
+        ci0, ci1, cj0, cj1 = max(i0, 0), min(i1, h), max(j0, 0), min(j1, w)
+        if ci0 >= ci1 or cj0 >= cj1:
+            return None
+        sl = (slice(ci0 - i0, ci1 - i0), slice(cj0 - j0, cj1 - j0))
+        return Reading((ci0, ci1, cj0, cj1), reading.delta[sl])
