@@ -202,6 +202,11 @@ mapping:
     min_spine_views: 5
     min_spine_length: 1.5     # m
     min_localise_points: 4
+    compass_min_range: 2.0    # m
+    compass_window_deg: 1.0
+    compass_grey_tolerance: 40.0
+    compass_min_edges: 4
+    compass_noise_deg: 0.05
     heading_noise_deg: 3.5    # deg after 1 m (sim: 0.01 per wheel, 0.235 m wheelbase)
     heading_rot_noise_deg: 1.5  # deg after 1 rad turned (sim: wheel noise + 0.01 rad)
     heading_meas_floor_deg: 0.6  # one view's heading error at best (sim: 0.65 deg)
@@ -216,6 +221,7 @@ mapping:
     door_contrast: 30.0       # grey levels
     door_max_inner_edges: 2   # a handle, a panel line
     door_max_std: 15.0        # grey levels
+    door_floor_check: [0.25, 0.75]  # m: jambs reach the floor, posters do not
     door_spine_distance: 0.12 # m
     door_max_span: 8
     open_depth: 0.3           # m
@@ -234,11 +240,11 @@ mapping:
     jump_ratio: 1.3           # far / near range of a depth jump
     wall_margin: 0.06         # m: pose and rasterisation errors (walls are drawn at their faces)
     closed_similarity: 0.7    # ribbons alike in both images close the view (0..1)
-    erosion_per_m: 0.003      # m of motion uncertainty per m driven
-    erosion_per_rad: 0.005    # m per rad turned
-    low_band_range: 2.5       # m: the floor band's floor distance (0 = off)
+    erosion_per_m: 0.0015     # m of motion uncertainty per m driven (vision-corrected)
+    erosion_per_rad: 0.001    # m per rad turned (the visual compass)
+    low_band_ranges: [2.5]    # m: floor distance of each floor band ([] = none; +1.5 ms each)
     low_min_height: 0.08      # m above the floor
-    low_join: 0.8             # m
+    low_join: 2.0             # m (a bench is one object)
     low_radius: 0.1           # m
     low_min_views: 3
     low_view_spacing: 0.15    # m (+ rad)
@@ -275,16 +281,18 @@ planning:
     max_step: 1.0             # m, longest move
     min_step: 0.3             # m
     step_gain: 1.5            # step = 1.5 x clearance (smaller near obstacles)
-    margin: 0.05              # m beyond the body radius
+    margin: 0.03              # m beyond the body radius (free space keeps wall_margin too)
     margin_ramp: 0.3          # m
     plan_resolution: 0.1      # m (2 free-space cells)
     preferred_clearance: 0.8  # m
     clearance_weight: 3.0
     look_distance: 2.5        # m
     min_look_distance: 0.6    # m
+    look_inside_deg: 25.0     # the frontier 20 deg inside the field of view
     gain_radius: 1.0          # m
     min_frontier: 0.5         # m (value: length x unknown fraction around)
     max_frontier_gain: 5.0    # m
+    turn_cost_factor: 1.5
     time_offset: 10.0         # s
     choice_tolerance: 0.1
     bifurcation_deg: 45.0
@@ -296,7 +304,7 @@ planning:
     initial_scan_deg: 360.0
     scan_step_deg: 45.0
     heading_tolerance_deg: 3.0
-    drive_heading_deg: 20.0
+    drive_heading_deg: 35.0
     turn_gain: 1.5            # 1/s
     min_turn_rate_frac: 0.1
     arrive_distance: 0.08     # m

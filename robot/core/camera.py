@@ -25,9 +25,7 @@ from robot.core.config import CameraConfig, RigConfig
 # Rotation taking optical-frame axes to robot-frame axes for a camera that
 # looks along robot +x: optical z -> robot x, optical x -> robot -y,
 # optical y -> robot -z.
-_R_ROBOT_FROM_OPTICAL_LEVEL = np.array(
-    [[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]]
-)
+_R_ROBOT_FROM_OPTICAL_LEVEL = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
 
 
 @dataclass(frozen=True)

@@ -501,6 +501,18 @@ class WallModelConfig:
     min_localise_points: int = spec(ge=1)
     """Wall points on known spines needed to correct the pose against them (count);
     with fewer, the heading is corrected from the main direction."""
+    compass_min_range: float = spec(ge=0.0, le=50.0)
+    """Visual compass: only matches this far from the camera correct the turn
+    between views (the nearer ones shift with the translation), m."""
+    compass_window_deg: float = spec(gt=0.0, le=30.0)
+    """... an edge of the last view within this bearing (or 3 odometry sigmas) of
+    where the odometry predicts it is its partner, degrees ..."""
+    compass_grey_tolerance: float = spec(ge=0.0, le=510.0)
+    """... when their grey levels (left plus right) differ by at most this, grey levels."""
+    compass_min_edges: int = spec(ge=1)
+    """... and at least this many unambiguous pairs are needed (count)."""
+    compass_noise_deg: float = spec(gt=0.0, le=10.0)
+    """Least error of the compass's turn between two views, degrees (1 sigma)."""
     heading_noise_deg: float = spec(ge=0.0, le=30.0)
     """Odometry heading noise while driving, degrees after 1 m (random walk: the
     variance grows with the distance)."""
@@ -535,6 +547,9 @@ class WallModelConfig:
     more make a poster or a picture (count)."""
     door_max_std: float = spec(ge=0.0, le=255.0)
     """... and grey levels that spread at most this much, grey levels (1 sigma)."""
+    door_floor_check: tuple[float, float] = spec()
+    """Heights above the floor (low, high) between which a door's jambs must show
+    as vertical edges in the reference image (a poster hangs higher), m."""
     door_spine_distance: float = spec(gt=0.0, le=1.0)
     """Door jambs lie within this of a spine, m."""
     door_max_span: int = spec(ge=1, le=64)
@@ -575,8 +590,8 @@ class FreeSpaceConfig:
     """A ribbon whose far end is this many times as far as its near end is a depth
     jump: the free space keeps to the near range across it."""
     wall_margin: float = spec(ge=0.0, le=1.0)
-    """Each view's polygon is shrunk by this before it is merged: the wall's
-    thickness in front of its visible plane and the rasteriser's half cell, m."""
+    """Each view's polygon is shrunk by this before it is merged: the errors of
+    the pose and of the matches across a wall, and the rasteriser's half cell, m."""
     closed_similarity: float = spec(ge=0.0, le=1.0)
     """A ribbon alike in both images at least this much closes the view (a wall)
     for exploration; so does one too narrow for the robot (0..1)."""
@@ -584,8 +599,9 @@ class FreeSpaceConfig:
     """Growth of the motion uncertainty per metre driven, m per m."""
     erosion_per_rad: float = spec(ge=0.0, le=1.0)
     """Growth of the motion uncertainty per radian turned, m per rad."""
-    low_band_range: float = spec(ge=0.0, le=20.0)
-    """The floor band looks at the floor this far ahead, m (0 = no floor band)."""
+    low_band_ranges: tuple[float, ...] = spec()
+    """Floor bands, each looking at the floor this far ahead, m (empty = none;
+    each band costs an edge detection and matching per view)."""
     low_min_height: float = spec(ge=0.0, le=2.0)
     """A floor-band match this high above the floor (at its lowest) is a low obstacle, m."""
     low_join: float = spec(ge=0.0, le=5.0)
@@ -713,10 +729,16 @@ class ExploreConfig:
     gain_radius: float = spec(gt=0.0, le=10.0)
     """A frontier cell's value is the fraction of unknown cells within this of it;
     a cluster's value is the sum over its cells times the cell size, m."""
+    look_inside_deg: float = spec(ge=0.0, le=90.0)
+    """At a target the robot turns until the frontier lies within this of its
+    heading (the camera sees 45 degrees either side), degrees."""
     min_frontier: float = spec(ge=0.0)
     """Frontier clusters of a smaller value are ignored, m."""
     max_frontier_gain: float = spec(gt=0.0)
     """A frontier's value counts up to this, m."""
+    turn_cost_factor: float = spec(ge=0.0, le=10.0)
+    """Turning on the spot counts this many times its duration in a target's cost
+    (a turn to look aside is usually followed by a turn back)."""
     time_offset: float = spec(gt=0.0)
     """Added to the time to reach a frontier before dividing its value by it, s
     (larger: prefer long frontiers over near ones)."""
@@ -726,7 +748,8 @@ class ExploreConfig:
     """... and when such targets lie in directions this far apart the free space
     bifurcates: one branch is chosen at random (seeded), degrees."""
     visited_radius: float = spec(ge=0.0, le=10.0)
-    """Frontier cells within this of a point looked at are not targeted again, m."""
+    """A viewpoint looked from is not used again within this, and frontier cells
+    within this of a point looked at twice are not targeted again, m."""
     max_retries: int = spec(ge=0, le=20)
     """Targets tried in turn on one plan when the first step to the best one fails."""
     give_up_time: float = spec(gt=0.0)
@@ -798,9 +821,7 @@ class Config:
     headless: HeadlessConfig
 
 
-def load_config(
-    path: str | Path | None = None, overrides: dict[str, Any] | None = None
-) -> Config:
+def load_config(path: str | Path | None = None, overrides: dict[str, Any] | None = None) -> Config:
     """Load and check config.yaml (or ``path``), then apply dotted overrides.
 
     ``overrides`` maps dotted keys to values, e.g. ``{"sim.seed": 3}``; they

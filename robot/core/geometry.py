@@ -155,9 +155,7 @@ def points_in_polygon(points: ArrayLike, polygon: ArrayLike) -> NDArray[np.bool_
     return inside
 
 
-def point_segment_distance(
-    points: ArrayLike, a: ArrayLike, b: ArrayLike
-) -> NDArray[np.float64]:
+def point_segment_distance(points: ArrayLike, a: ArrayLike, b: ArrayLike) -> NDArray[np.float64]:
     """Distances from points (N, 2) to every segment a[j]-b[j] (M, 2): (N, M)."""
     p = np.atleast_2d(np.asarray(points, dtype=np.float64))[:, None, :]
     a_ = np.atleast_2d(np.asarray(a, dtype=np.float64))[None, :, :]

@@ -142,8 +142,11 @@ def load_ros_map(yaml_path: str | Path) -> GridMap:
     occ_t = _number(meta.get("occupied_thresh", 0.65), path, "occupied_thresh")
     free_t = _number(meta.get("free_thresh", 0.196), path, "free_thresh")
     if not (0.0 <= free_t < occ_t <= 1.0):
-        raise MapError(path, "free_thresh", f"need 0 <= free_thresh < occupied_thresh <= 1, "
-                       f"got {free_t} and {occ_t}")
+        raise MapError(
+            path,
+            "free_thresh",
+            f"need 0 <= free_thresh < occupied_thresh <= 1, got {free_t} and {occ_t}",
+        )
     mode = meta.get("mode", "trinary")
     if mode not in ("trinary", "scale", "raw"):
         raise MapError(path, "mode", f"must be trinary, scale or raw, got {mode!r}")

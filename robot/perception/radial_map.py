@@ -214,8 +214,7 @@ def nearest_cluster(
     member = np.abs(obs_d[:, cols] - centre[None, :]) <= tolerance
     vals = np.where(member, obs_d[:, cols], np.nan)
     median = np.nanmedian(vals, axis=0)
-    rows = np.nanargmin(np.where(member, np.abs(obs_d[:, cols] - median[None, :]), np.nan),
-                        axis=0)
+    rows = np.nanargmin(np.where(member, np.abs(obs_d[:, cols] - median[None, :]), np.nan), axis=0)
     return rows.astype(np.intp), cols.astype(np.intp), median
 
 

@@ -149,6 +149,13 @@ def build(config: Config, *, world: World | None = None) -> Assembly:
         )
 
     tasks: dict[str, TaskFactory] = {"drive": drive_task}
+    if config.perception.edges.enabled:
+        from robot.runtime.stages import ExploreTask, explore_task
+
+        def make_explore() -> ExploreTask:
+            return explore_task(config, np.random.default_rng(rng_tasks.integers(2**63)))
+
+        tasks["explore"] = make_explore
     robot = Robot(
         config,
         base,

@@ -31,5 +31,14 @@ class OdometryDrift:
 
 def default_evaluators(assembly: Assembly) -> list[Any]:
     """The evaluators that fit the stages this robot runs."""
-    del assembly
-    return [OdometryDrift()]
+    evaluators: list[Any] = [OdometryDrift()]
+    stages = assembly.robot.pipeline.stage_names
+    if assembly.world is not None and "free_space" in stages:
+        from robot.runtime.explore_eval import ExploreEvaluator
+
+        evaluators.append(ExploreEvaluator(assembly))
+    if assembly.world is not None and "grid" in stages and "sim_cameras" in assembly.extras:
+        from robot.runtime.grid_eval import GridEvaluator
+
+        evaluators.append(GridEvaluator(assembly))
+    return evaluators

@@ -58,8 +58,7 @@ def run_headless(
     """Run ``task`` for ``duration`` simulated seconds and build the report."""
     if config.base.kind != "sim":
         raise ValueError(
-            "headless runs need the simulator: base.kind must be 'sim' "
-            f"(got {config.base.kind!r})"
+            f"headless runs need the simulator: base.kind must be 'sim' (got {config.base.kind!r})"
         )
     task_name = task if task is not None else config.headless.task
     sim_seconds = duration if duration is not None else config.headless.duration
@@ -114,8 +113,11 @@ def run_headless(
 
 def _pose_dict(snap: Snapshot) -> dict[str, Any]:
     out: dict[str, Any] = {
-        "odom": {"x": round(snap.base.odom.x, 4), "y": round(snap.base.odom.y, 4),
-                 "theta": round(snap.base.odom.theta, 4)},
+        "odom": {
+            "x": round(snap.base.odom.x, 4),
+            "y": round(snap.base.odom.y, 4),
+            "theta": round(snap.base.odom.theta, 4),
+        },
     }
     if snap.truth_pose is not None:
         p = snap.truth_pose

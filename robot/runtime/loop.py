@@ -55,8 +55,13 @@ class PacedRunner:
     is the monotonic clock (real hardware).
     """
 
-    def __init__(self, robot: Robot, *, simulated: bool = True,
-                 on_error: Callable[[BaseException], None] | None = None) -> None:
+    def __init__(
+        self,
+        robot: Robot,
+        *,
+        simulated: bool = True,
+        on_error: Callable[[BaseException], None] | None = None,
+    ) -> None:
         self._robot = robot
         self._simulated = simulated
         self._stop = threading.Event()

@@ -22,8 +22,9 @@ class PipelineStage(Protocol):
     name: str
     """Layer name of the stage's output (e.g. 'edges', 'grid')."""
 
-    def run(self, frames: SensorFrames, base: BaseState, t: float,
-            layers: Mapping[str, Any]) -> Any:
+    def run(
+        self, frames: SensorFrames, base: BaseState, t: float, layers: Mapping[str, Any]
+    ) -> Any:
         """Return the stage's output message for this sensor set."""
         ...
 

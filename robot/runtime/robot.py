@@ -228,9 +228,13 @@ class Robot:
             if self._estop:
                 return
             lim = self.config.limits
-            lin = min(max(float(command.linear), -1.0), 1.0) if math.isfinite(command.linear) else 0.0
+            lin = (
+                min(max(float(command.linear), -1.0), 1.0) if math.isfinite(command.linear) else 0.0
+            )
             ang = (
-                min(max(float(command.angular), -1.0), 1.0) if math.isfinite(command.angular) else 0.0
+                min(max(float(command.angular), -1.0), 1.0)
+                if math.isfinite(command.angular)
+                else 0.0
             )
             v = lin * min(lim.manual_speed, lim.max_speed)
             w = ang * math.radians(min(lim.manual_turn_rate_deg, lim.max_turn_rate_deg))
@@ -302,8 +306,11 @@ class Robot:
     def _watch_base(self, base: BaseState, t: float) -> None:
         pressed = base.bumpers.any
         if pressed and not self._bumped:
-            side = "left and right" if base.bumpers.left and base.bumpers.right else (
-                "left" if base.bumpers.left else "right")
+            side = (
+                "left and right"
+                if base.bumpers.left and base.bumpers.right
+                else ("left" if base.bumpers.left else "right")
+            )
             self._stats = replace(self._stats, bumper_hits=self._stats.bumper_hits + 1)
             self._event(t, "warning", f"bumper hit ({side}): stopped")
             if self._manual is not None:
@@ -369,4 +376,3 @@ class Robot:
         if self._plan is not None and self._task is not None:
             layers["plan"] = self._plan
         return layers
-

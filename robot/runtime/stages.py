@@ -7,12 +7,260 @@ run is decided by config.yaml (``perception.*.enabled``).
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+
 from robot.core.camera import Rig
 from robot.core.config import Config
+from robot.core.geometry import SE2
+from robot.core.messages import BaseState, SensorFrames
+from robot.mapping.free_space import (
+    FreeSpace,
+    FreeSpaceMapper,
+    floor_band_matches,
+    floor_band_row,
+    low_obstacles,
+)
+from robot.mapping.occupancy import OccupancyGrid, OccupancyMapper
+from robot.mapping.walls import CLOSED_DOOR, WALL, WallMapper, WallModel
+from robot.perception.dense_stereo import DenseStereo, DisparityImage
+from robot.perception.edge_stereo import EdgeMatches, EdgeStereo
+from robot.perception.radial_map import RadialMap, RadialMapper
+from robot.planning.explore import ExplorePlanner, ExploreStep, FramedGrid, OccupiedCells
 from robot.runtime.pipeline import PipelineStage
+from robot.runtime.tasks import TaskInputs, TaskOutput
 
 
 def make_stages(config: Config, rig: Rig) -> list[PipelineStage]:
     """The enabled stages in data-flow order."""
-    del config, rig  # stages are added here as they land
-    return []
+    stages: list[PipelineStage] = []
+    stages += edge_stages(config, rig)
+    stages += dense_stages(config, rig)
+    return stages
+
+
+# ------------------------------------------------------------------ edges -> walls, free space
+
+
+class EdgeStereoStage:
+    """Sensor set -> 'matches' (EdgeMatches of the horizon line, robot frame)."""
+
+    name = "matches"
+
+    def __init__(self, stereo: EdgeStereo) -> None:
+        self.stereo = stereo
+
+    def run(
+        self, frames: SensorFrames, base: BaseState, t: float, layers: Mapping[str, Any]
+    ) -> EdgeMatches:
+        return self.stereo.update(frames, frames.t)
+
+    def reset(self) -> None:
+        self.stereo.reset()
+
+
+class WallStage:
+    """'matches' at the base's odometry pose -> 'walls' (WallModel, model frame).
+
+    The wall model also corrects the odometry from the walls: its ``pose``
+    and ``correction`` (model from odometry) are what later stages and the
+    exploration task use as the robot's pose.
+    """
+
+    name = "walls"
+
+    def __init__(self, mapper: WallMapper) -> None:
+        self.mapper = mapper
+
+    def run(
+        self, frames: SensorFrames, base: BaseState, t: float, layers: Mapping[str, Any]
+    ) -> WallModel:
+        return self.mapper.update(layers["matches"], base.odom, frames.t, frames.ref)
+
+    def reset(self) -> None:
+        self.mapper.reset()
+
+
+class FreeSpaceStage:
+    """'matches' at the wall model's pose -> 'free_space' (FreeSpace, model frame).
+
+    For each of ``mapping.free_space.low_band_ranges`` it also runs the edge
+    stereo on that floor band of the same images, for the low obstacles.
+    """
+
+    name = "free_space"
+
+    def __init__(self, mapper: FreeSpaceMapper, config: Config, rig: Rig) -> None:
+        self.mapper = mapper
+        self.head = rig.stereo
+        self.perception = config.perception
+        ranges = config.mapping.free_space.low_band_ranges
+        self.low_rows = [floor_band_row(rig.stereo, r) for r in ranges]
+
+    def run(
+        self, frames: SensorFrames, base: BaseState, t: float, layers: Mapping[str, Any]
+    ) -> FreeSpace:
+        walls: WallModel = layers["walls"]
+        low = None
+        if self.low_rows:
+            pc = self.perception
+            pts, joined = [], []
+            for row in self.low_rows:
+                band = floor_band_matches(
+                    frames.ref, frames.right, row, pc.edges, pc.edge_stereo, self.head
+                )
+                p, j = low_obstacles(band, row, self.head, self.mapper.cfg)
+                if p.shape[0]:
+                    if pts:
+                        joined.append(np.zeros(1, dtype=bool))  # bands are not joined
+                    pts.append(p)
+                    joined.append(j)
+            if pts:
+                low = (np.concatenate(pts), np.concatenate(joined))
+        return self.mapper.update(layers["matches"], walls.pose, frames.t, low)
+
+    def reset(self) -> None:
+        self.mapper.reset()
+
+
+def edge_stages(config: Config, rig: Rig) -> list[PipelineStage]:
+    """Edge stereo -> wall model -> free space, when perception.edges.enabled."""
+    if not config.perception.edges.enabled:
+        return []
+    head = rig.stereo
+    return [
+        EdgeStereoStage(EdgeStereo(config.perception, head)),
+        WallStage(WallMapper(config.mapping.walls, head)),
+        FreeSpaceStage(
+            FreeSpaceMapper(config.mapping.free_space, head, config.body.radius), config, rig
+        ),
+    ]
+
+
+# --------------------------------------------------------------------------- dense stereo -> grid
+
+
+class DenseStereoStage:
+    """Sensor set -> 'disparity' (DisparityImage of the reference camera)."""
+
+    name = "disparity"
+
+    def __init__(self, stereo: DenseStereo) -> None:
+        self.stereo = stereo
+
+    def run(
+        self, frames: SensorFrames, base: BaseState, t: float, layers: Mapping[str, Any]
+    ) -> DisparityImage:
+        return self.stereo.update(frames, frames.t)
+
+    def reset(self) -> None:
+        self.stereo.reset()
+
+
+class RadialMapStage:
+    """'disparity' -> 'radial' (RadialMap, robot frame)."""
+
+    name = "radial"
+
+    def __init__(self, mapper: RadialMapper) -> None:
+        self.mapper = mapper
+
+    def run(
+        self, frames: SensorFrames, base: BaseState, t: float, layers: Mapping[str, Any]
+    ) -> RadialMap:
+        return self.mapper.update(layers["disparity"], frames.t)
+
+    def reset(self) -> None:
+        self.mapper.reset()
+
+
+class OccupancyStage:
+    """'radial' at the base's odometry pose -> 'grid' (OccupancyGrid, odometry frame).
+
+    The base state handed to the pipeline was read on the tick the images
+    were captured (the simulator renders them at that instant), so its
+    odometry pose is the pose of the radial map.
+    """
+
+    name = "grid"
+
+    def __init__(self, mapper: OccupancyMapper) -> None:
+        self.mapper = mapper
+
+    def run(
+        self, frames: SensorFrames, base: BaseState, t: float, layers: Mapping[str, Any]
+    ) -> OccupancyGrid:
+        return self.mapper.update(layers["radial"], base.odom, frames.t)
+
+    def reset(self) -> None:
+        self.mapper.reset()
+
+
+def dense_stages(config: Config, rig: Rig) -> list[PipelineStage]:
+    """Dense stereo -> radial map -> occupancy grid, when perception.dense_stereo.enabled."""
+    if not config.perception.dense_stereo.enabled:
+        return []
+    head = rig.stereo
+    return [
+        DenseStereoStage(DenseStereo(config.perception.dense_stereo, head)),
+        RadialMapStage(RadialMapper(config.perception.radial_map, head, config.body.height)),
+        OccupancyStage(OccupancyMapper(config.mapping.occupancy, head)),
+    ]
+
+
+# --------------------------------------------------------------------------- tasks on the layers
+
+
+class ExploreTask:
+    """The exploration planner as a runtime task ('explore').
+
+    Reads the 'walls' layer (the robot's pose in the model frame: its
+    correction applied to the current odometry; its walls and closed doors
+    close the frontiers), the 'free_space' layer and, when present, the
+    'grid' layer (its occupied cells are obstacles the planner respects,
+    brought from the odometry frame into the model frame by the current
+    correction). Without the edge layers it holds the robot still.
+    """
+
+    name = "explore"
+
+    def __init__(self, planner: ExplorePlanner) -> None:
+        self.planner = planner
+        self.last: ExploreStep | None = None
+        """The planner's newest step (goal, path, frontiers) for display."""
+
+    def update(self, inputs: TaskInputs) -> TaskOutput:
+        walls = inputs.layers.get("walls")
+        free = inputs.layers.get("free_space")
+        grid = inputs.layers.get("grid")
+        pose = walls.correction @ inputs.base.odom if isinstance(walls, WallModel) else None
+        obstacles: list[OccupiedCells] = []
+        if isinstance(grid, OccupancyGrid):
+            # The grid is kept in the odometry frame: the wall model's current
+            # correction brings it into the model frame (right for what was
+            # mapped recently, which is what matters near the robot).
+            to_model = walls.correction if isinstance(walls, WallModel) else SE2()
+            obstacles.append(FramedGrid(grid.occupied, grid.origin, grid.resolution, to_model))
+        closed = None
+        if isinstance(walls, WallModel):
+            solid = np.isin(walls.segment_kind, (WALL, CLOSED_DOOR))
+            closed = np.stack([walls.segment_start[solid], walls.segment_end[solid]], axis=1)
+        step = self.planner.update(
+            inputs.t,
+            pose,
+            free if isinstance(free, FreeSpace) else None,
+            obstacles,
+            bumped=inputs.base.bumpers.any,
+            ready=isinstance(walls, WallModel) and walls.main_direction is not None,
+            closed=closed,
+        )
+        self.last = step
+        return TaskOutput(step.command, step.status, step.done)
+
+
+def explore_task(config: Config, rng: np.random.Generator) -> ExploreTask:
+    """A fresh exploration task (the planner's random choices drawn from ``rng``)."""
+    planner = ExplorePlanner(config.planning.explore, config.limits, config.body.radius, rng)
+    return ExploreTask(planner)

@@ -22,7 +22,6 @@ from robot.sim.render import RayCast, Renderer
 from robot.sim.tray import Tray
 from robot.sim.world import World
 
-
 CAMERA_NAMES = ("ref", "right", "top", "colour", "tray")
 """Every camera of the simulated rig."""
 

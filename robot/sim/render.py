@@ -372,8 +372,9 @@ class _Scene:
             out.append(self._plane(la, lb, z0, z1, 0.0, tl, s_start, -1.0))
             out.append(self._plane(ra, rb, z0, z1, 0.0, tl, -s_start, 1.0))
 
-        def end_face(point: NDArray[np.float64], u: NDArray[np.float64], z1: float,
-                     tl: int) -> None:
+        def end_face(
+            point: NDArray[np.float64], u: NDArray[np.float64], z1: float, tl: int
+        ) -> None:
             if half <= 0.0:
                 return
             n = np.array([-u[1], u[0]])

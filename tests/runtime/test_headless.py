@@ -24,8 +24,15 @@ def _quick_config(**extra: object):
 
 def test_report_has_the_required_keys() -> None:
     report = run_headless(_quick_config(), task="drive", duration=8.0).report
-    for key in ("sim_seconds", "wall_seconds", "real_time_factor", "distance_m", "collisions",
-                "bumper_hits", "config"):
+    for key in (
+        "sim_seconds",
+        "wall_seconds",
+        "real_time_factor",
+        "distance_m",
+        "collisions",
+        "bumper_hits",
+        "config",
+    ):
         assert key in report, key
     assert report["sim_seconds"] == pytest.approx(8.0)
     assert report["distance_m"] > 0.5
@@ -52,15 +59,30 @@ def test_blind_drive_never_passes_through_walls() -> None:
     sim_base = result.assembly.extras["sim_base"]
     assert result.report["bumper_hits"] >= 1
     assert sim_base.body.clearance((sim_base.true_pose.x, sim_base.true_pose.y)) >= (
-        result.assembly.config.body.radius - 1e-6)
+        result.assembly.config.body.radius - 1e-6
+    )
 
 
 def test_cli_writes_report(tmp_path: Path) -> None:
     out = tmp_path / "r.json"
     proc = subprocess.run(
-        [sys.executable, str(REPO / "launch.py"), "--headless", "--world", "reception",
-         "--duration", "4", "--seed", "2", "--report", str(out)],
-        capture_output=True, text=True, timeout=300, cwd=tmp_path,
+        [
+            sys.executable,
+            str(REPO / "launch.py"),
+            "--headless",
+            "--world",
+            "reception",
+            "--duration",
+            "4",
+            "--seed",
+            "2",
+            "--report",
+            str(out),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        cwd=tmp_path,
     )
     assert proc.returncode == 0, proc.stderr
     report = json.loads(out.read_text())
@@ -80,7 +102,10 @@ def test_cli_writes_report(tmp_path: Path) -> None:
 def test_cli_bad_input_is_one_clear_line(tmp_path: Path, args: list[str], message: str) -> None:
     proc = subprocess.run(
         [sys.executable, str(REPO / "launch.py"), "--headless", "--duration", "1", *args],
-        capture_output=True, text=True, timeout=120, cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        timeout=120,
+        cwd=tmp_path,
     )
     assert proc.returncode == 2
     assert message in proc.stderr

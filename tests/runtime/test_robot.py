@@ -41,7 +41,8 @@ def test_held_drive_moves_and_release_stops(config: Config) -> None:
     assert snap.mode == "idle" and snap.command.is_stop
     # After release the robot coasts at most for the command TTL.
     assert snap.base.odom.x - x_released <= config.limits.manual_speed * (
-        config.limits.command_ttl + 0.2)
+        config.limits.command_ttl + 0.2
+    )
 
 
 def test_manual_speed_and_forged_values_are_clipped(config: Config) -> None:
@@ -85,8 +86,12 @@ def test_task_start_stop_and_manual_override(config: Config) -> None:
     import numpy as np
 
     def factory() -> ScriptedDrive:
-        return ScriptedDrive((DriveSegment(0.2, 0.0, 100.0),), np.random.default_rng(0),
-                             backoff_speed=0.1, turn_rate=0.1)
+        return ScriptedDrive(
+            (DriveSegment(0.2, 0.0, 100.0),),
+            np.random.default_rng(0),
+            backoff_speed=0.1,
+            turn_rate=0.1,
+        )
 
     robot, base = _robot(config, tasks={"drive": factory})
     robot.commands.put(StartTask("explore"))

@@ -16,9 +16,19 @@ from robot.runtime.safety import SafetyFilter, clip_to_limits
 
 
 def _state(t: float = 0.0, **kw: object) -> BaseState:
-    base = BaseState(t=t, odom=SE2(), v=0.0, w=0.0, bumpers=Bumpers(), wheel_drop=False,
-                     battery_mah=1000, capacity_mah=2000, voltage_mv=14000, mode="sim",
-                     connected=True)
+    base = BaseState(
+        t=t,
+        odom=SE2(),
+        v=0.0,
+        w=0.0,
+        bumpers=Bumpers(),
+        wheel_drop=False,
+        battery_mah=1000,
+        capacity_mah=2000,
+        voltage_mv=14000,
+        mode="sim",
+        connected=True,
+    )
     return replace(base, **kw)  # type: ignore[arg-type]
 
 
@@ -70,12 +80,14 @@ def test_stops_at_once(config: Config) -> None:
         ({}, False, 5.0, "camera images stale"),
     ],
 )
-def test_blocks_motion(config: Config, state_kw: dict, estop: bool, camera_age: float,
-                       reason: str) -> None:
+def test_blocks_motion(
+    config: Config, state_kw: dict, estop: bool, camera_age: float, reason: str
+) -> None:
     f = SafetyFilter(config.limits)
     t = 10.0
-    out = f.update(VelocityCommand(0.2, 0.0), _state(t, **state_kw), t, estop=estop,
-                   camera_t=t - camera_age)
+    out = f.update(
+        VelocityCommand(0.2, 0.0), _state(t, **state_kw), t, estop=estop, camera_t=t - camera_age
+    )
     assert out.command.is_stop and reason in out.reason
 
 
@@ -98,6 +110,11 @@ def test_bumper_blocks_forward_but_allows_backing_off(config: Config) -> None:
     assert out.command.v == 0.0 and "bumper" in out.reason
     for k in range(40):
         t = 1.0 + k * 0.05
-        out = f.update(VelocityCommand(-0.1, 0.0), _state(t, bumpers=Bumpers(left=True)), t,
-                       estop=False, camera_t=t)
+        out = f.update(
+            VelocityCommand(-0.1, 0.0),
+            _state(t, bumpers=Bumpers(left=True)),
+            t,
+            estop=False,
+            camera_t=t,
+        )
     assert out.command.v == pytest.approx(-0.1)

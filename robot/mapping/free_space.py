@@ -1,0 +1,617 @@
+"""Visual free space from edge matches (Mobi, Triendl and Kriegman 1987).
+
+Free space is the floor area known to be free of obstacles. Per view
+(:func:`view_polygon`): the rays from both cameras to every match go through
+free space if the match is right, and every ribbon between neighbouring
+matches is taken as solid (to be on the safe side), so the hull of the
+lines between neighbouring matches and the rays from each camera to the
+outermost matches is the view's visual free space. It lies inside the
+cameras' field of view by construction (only matched edges bound it).
+Built here with safety margins the paper leaves implicit:
+
+- each match is pulled towards the camera by ``depth_sigmas`` times its
+  depth uncertainty and to at most ``max_range``; a match far behind both
+  neighbours within a narrow angle (a spike: a mismatch or a glimpse through
+  a narrow gap) is pulled back to its neighbours' range;
+- a ribbon whose ends are occluding edges with the near surface between them
+  is a convex object (a pillar) whose front bulges towards the camera; its
+  chord is replaced by two segments through a point half a chord nearer;
+- a ribbon whose far end lies more than ``jump_ratio`` times as far as its
+  near end is a depth jump; its chord may cut a wall corner whose edge was
+  not matched, so the boundary keeps to the near range up to the far end's
+  ray;
+- the rasterised polygon is shrunk by ``wall_margin`` (the thickness in
+  front of a wall's visible plane, the rasteriser's half cell).
+
+Merging (:class:`FreeSpaceMapper`), as the paper says: the new view plus the
+previous free space shrunk by the motion uncertainty plus the area swept by
+the robot. The merged free space is a raster in the model frame (the wall
+model's odometry frame; ``mapping.free_space.resolution``). The motion
+uncertainty accumulates with the distance driven and the angle turned
+(``erosion_per_m``, ``erosion_per_rad``); every time it has grown by a cell
+the old free space is eroded by one cell, so a region is shrunk by the
+uncertainty accumulated since it was last seen. Matches seen again carve
+their surroundings out of the free space (a later view corrects an earlier
+wrong one).
+
+Low furniture (tables, chairs, benches) stands below the horizon band and
+does not stop the horizon rays. A second band of the same edge stereo, lower
+in the image (:func:`floor_band_matches`: it looks at the floor
+``low_band_ranges`` ahead), sees what stands on the floor nearer than that;
+its matches higher than ``low_min_height`` above the floor
+(:func:`low_obstacles`) and the ribbons between neighbouring ones are low
+obstacles; a cell hit in ``low_min_views`` views (a mismatch rarely repeats)
+is marked ``LOW`` and kept out of the merged free space from then on.
+
+The raster also keeps, for the planner, what has ever been seen (``SEEN``:
+free in some view, not eroded) and the solid evidence (``OBSTACLE``: the
+matches and the ribbons that close the view: walls alike in both images and
+gaps too narrow for the robot). Seen cells next to cells that are neither
+are the frontier to unexplored space.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from functools import cached_property
+
+import cv2
+import numpy as np
+from numpy.typing import NDArray
+
+from robot.core.camera import TrinocularHead
+from robot.core.config import EdgeConfig, EdgeStereoConfig, FreeSpaceConfig
+from robot.core.geometry import SE2, polygon_area
+from robot.core.gridmap import FREE as GRID_FREE
+from robot.core.gridmap import OCCUPIED as GRID_OCCUPIED
+from robot.core.gridmap import UNKNOWN as GRID_UNKNOWN
+from robot.core.gridmap import GridMap
+from robot.perception.edge_stereo import EdgeMatches, match_edges
+from robot.perception.edges import detect_image_edges
+
+FREE = np.uint8(1)
+"""Cell flag: inside the merged (eroded) free space."""
+SEEN = np.uint8(2)
+"""Cell flag: seen free in some view (never eroded)."""
+OBSTACLE = np.uint8(4)
+"""Cell flag: solid evidence (a match, a closing ribbon)."""
+LOW = np.uint8(8)
+"""Cell flag: a low obstacle seen in the floor band (kept out of the free space
+for good: the horizon rays pass over it)."""
+
+_SHIFT = 4
+"""Fractional bits of the vertices given to cv2.fillPoly (1/16 cell)."""
+
+
+# --------------------------------------------------------------------------- message
+
+
+@dataclass(frozen=True)
+class FreeSpace:
+    """The visual free space at one instant, in the model frame (see walls.py).
+
+    Layout as :class:`robot.core.gridmap.GridMap`: ``cells[i, j]`` is the cell
+    whose lower-left corner is at ``origin + (j, i) * resolution``.
+    """
+
+    t: float
+    """Time of the last view integrated, s."""
+    polygon: NDArray[np.float64]
+    """The current view's free-space polygon (N, 2), model frame, m (empty if none)."""
+    cells: NDArray[np.uint8]
+    """(H, W) flags per cell: FREE | SEEN | OBSTACLE; row i along +y."""
+    origin: tuple[float, float]
+    """Model-frame position (x, y) of the lower-left corner of cell (0, 0), m."""
+    resolution: float
+    """Cell size, m."""
+    pose: SE2
+    """Robot pose in the model frame at ``t``."""
+    erosion: float
+    """Motion uncertainty accumulated since the start, m (what never-revisited
+    free space has been shrunk by)."""
+
+    def __post_init__(self) -> None:
+        self.cells.flags.writeable = False
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return (int(self.cells.shape[0]), int(self.cells.shape[1]))
+
+    @cached_property
+    def free(self) -> NDArray[np.bool_]:
+        """(H, W) merged free space."""
+        return (self.cells & FREE) > 0
+
+    @cached_property
+    def seen(self) -> NDArray[np.bool_]:
+        """(H, W) ever seen free."""
+        return (self.cells & SEEN) > 0
+
+    @cached_property
+    def obstacle(self) -> NDArray[np.bool_]:
+        """(H, W) solid evidence (low obstacles included)."""
+        return (self.cells & (OBSTACLE | LOW)) > 0
+
+    @cached_property
+    def low(self) -> NDArray[np.bool_]:
+        """(H, W) low obstacles seen in the floor band."""
+        return (self.cells & LOW) > 0
+
+    @property
+    def area_m2(self) -> float:
+        """Area of the merged free space, m^2."""
+        return float(np.count_nonzero(self.free)) * self.resolution**2
+
+    @property
+    def seen_area_m2(self) -> float:
+        """Area ever seen free, m^2."""
+        return float(np.count_nonzero(self.seen)) * self.resolution**2
+
+    @property
+    def polygon_area_m2(self) -> float:
+        """Area of the current view's polygon, m^2."""
+        return abs(polygon_area(self.polygon))
+
+    def cell_centers(self, rows: NDArray[np.int64], cols: NDArray[np.int64]) -> NDArray[np.float64]:
+        """Model-frame centres (N, 2) of the given cells, m."""
+        r = np.asarray(rows, dtype=np.float64)
+        c = np.asarray(cols, dtype=np.float64)
+        return np.stack(
+            [
+                self.origin[0] + (c + 0.5) * self.resolution,
+                self.origin[1] + (r + 0.5) * self.resolution,
+            ],
+            axis=-1,
+        )
+
+    def to_gridmap(self) -> GridMap:
+        """The merged free space as a GridMap: free 0, obstacle evidence 100, else -1."""
+        out = np.full(self.shape, GRID_UNKNOWN, dtype=np.int8)
+        out[self.obstacle] = GRID_OCCUPIED
+        out[self.free] = GRID_FREE
+        return GridMap(out, self.resolution, (self.origin[0], self.origin[1], 0.0))
+
+
+# --------------------------------------------------------------------------- one view
+
+
+@dataclass(frozen=True)
+class ViewPolygon:
+    """The free-space polygon of one view, robot frame."""
+
+    vertices: NDArray[np.float64]
+    """(N, 2) polygon: reference camera, the pulled matches (and bulge points)
+    left to right, right camera, m."""
+    chain: NDArray[np.float64]
+    """(K, 2) the pulled matches and bulge points only, left to right, m."""
+    closed: NDArray[np.bool_]
+    """(K-1,) the chain segment is solid evidence (a wall-like ribbon or a gap
+    too narrow for the robot); the others border unexplored space."""
+
+
+def view_polygon(
+    matches: EdgeMatches, head: TrinocularHead, cfg: FreeSpaceConfig, pass_width: float
+) -> ViewPolygon | None:
+    """The visual free space of one view (robot frame), or None with fewer
+    than two matches."""
+    n = len(matches)
+    if n < 2:
+        return None
+    ref, right = head.reference.mount, head.right.mount
+    cam_l = np.array([ref.x, ref.y])
+    cam_r = np.array([right.x, right.y])
+    p = matches.points[:, :2]
+    ray = p - cam_l
+    rng = np.linalg.norm(ray, axis=1)
+    unit = ray / np.maximum(rng, 1e-9)[:, None]
+    cos_b = np.maximum(unit[:, 0], 0.2)
+    sigma_r = matches.depth_sigma / cos_b
+    pulled_r = np.minimum(rng - cfg.depth_sigmas * sigma_r, cfg.max_range)
+    # A match far behind both neighbours over a narrow angle is a spike (a
+    # mismatch, or a glimpse through a gap too narrow to trust): cut it back.
+    bearing = np.arctan2(unit[:, 1], unit[:, 0])
+    left_r = np.concatenate([[-np.inf], pulled_r[:-1]])
+    right_r = np.concatenate([pulled_r[1:], [-np.inf]])
+    left_b = np.concatenate([[bearing[0]], bearing[:-1]])
+    right_b = np.concatenate([bearing[1:], [bearing[-1]]])
+    neighbour = np.maximum(left_r, right_r)
+    narrow = np.abs(left_b - right_b) < math.radians(cfg.spike_angle_deg)
+    spike = narrow & (pulled_r > neighbour + cfg.spike_depth)
+    pulled_r = np.where(spike, neighbour, pulled_r)
+    pulled_r = np.maximum(pulled_r, cfg.min_range)
+    v = cam_l + unit * pulled_r[:, None]
+
+    # Ribbons: solid evidence where both ends are well localised and not cut
+    # back to max_range (beyond them lies what the view did not reach), and
+    # the bulge of convex objects.
+    length = np.linalg.norm(p[1:] - p[:-1], axis=1)
+    alike = matches.ribbon_similarity >= cfg.closed_similarity
+    sure = (matches.depth_sigma <= cfg.carve_max_sigma) & (rng <= cfg.max_range)
+    closed = (alike | (length < pass_width)) & sure[:-1] & sure[1:]
+    occ = matches.occluding
+    convex = (occ[:-1] > 0) | (occ[1:] < 0)
+    chain: list[NDArray[np.float64]] = [v[0:1]]
+    shut: list[bool] = []
+    for k in range(n - 1):
+        near, far = sorted((float(pulled_r[k]), float(pulled_r[k + 1])))
+        if far > cfg.jump_ratio * near:
+            # A depth jump: the chord may cut a corner whose edge was not
+            # matched; keep to the nearer range up to the farther match's ray.
+            if pulled_r[k] < pulled_r[k + 1]:
+                step = cam_l + unit[k + 1] * near
+            else:
+                step = cam_l + unit[k] * near
+            chain.append(step[None])
+            shut.append(bool(closed[k]))
+        elif convex[k]:
+            mid = 0.5 * (v[k] + v[k + 1])
+            towards = cam_l - mid
+            dist = float(np.linalg.norm(towards))
+            depth = min(
+                0.5 * float(np.linalg.norm(v[k + 1] - v[k])), max(0.0, dist - cfg.min_range)
+            )
+            bulge = mid + towards / max(dist, 1e-9) * depth
+            chain.append(bulge[None])
+            shut.append(bool(closed[k]))
+        chain.append(v[k + 1 : k + 2])
+        shut.append(bool(closed[k]))
+    pts = np.concatenate(chain)
+    vertices = np.concatenate([cam_l[None], pts, cam_r[None]])
+    return ViewPolygon(vertices, pts, np.array(shut, dtype=bool))
+
+
+# --------------------------------------------------------------------------- floor band
+
+
+def floor_band_row(head: TrinocularHead, floor_range: float) -> float:
+    """Image row of the reference camera that sees the floor ``floor_range``
+    ahead (along the optical axis), pixels."""
+    cam = head.reference
+    k = cam.intrinsics
+    return cam.horizon_row() + k.fy * cam.mount.z / floor_range
+
+
+def floor_band_matches(
+    ref: NDArray[np.uint8],
+    right: NDArray[np.uint8],
+    row: float,
+    edge_cfg: EdgeConfig,
+    stereo_cfg: EdgeStereoConfig,
+    head: TrinocularHead,
+    t: float = 0.0,
+) -> EdgeMatches:
+    """Edge stereo on the band of rows around ``row`` instead of the horizon.
+
+    The matches' ``points`` and depths hold for a level camera whatever the
+    row (their height is that of the horizon; :func:`low_obstacles` gives
+    the real one).
+    """
+    left = detect_image_edges(ref, row, edge_cfg)
+    rgt = detect_image_edges(right, row, edge_cfg)
+    return match_edges(left, rgt, stereo_cfg, head, t)
+
+
+def low_obstacles(
+    matches: EdgeMatches, row: float, head: TrinocularHead, cfg: FreeSpaceConfig
+) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
+    """Matches of a floor band that stand above the floor, robot frame.
+
+    A match at depth Z in band ``row`` lies at height
+    ``z_cam - (row - cy) * Z / fy``; with its depth ``depth_sigmas``
+    sigmas larger (the lowest it can be) it must still be ``low_min_height``
+    above the floor. Returns the obstacle points (M, 2) and, for the M-1
+    consecutive pairs, whether the ribbon between them is solid too (both
+    obstacles, neighbours, closer than ``low_join``; beyond half of it the
+    ribbon must also look alike in both images: a surface, not the floor
+    between two objects).
+    """
+    if len(matches) == 0:
+        return np.zeros((0, 2)), np.zeros(0, dtype=bool)
+    cam = head.reference
+    k = cam.intrinsics
+    drop = (row - k.cy) / k.fy
+    z_low = matches.depth + cfg.depth_sigmas * matches.depth_sigma
+    height = cam.mount.z - drop * z_low
+    above = height >= cfg.low_min_height
+    idx = np.flatnonzero(above)
+    pts = matches.points[idx, :2]
+    if idx.shape[0] < 2:
+        return pts, np.zeros(max(0, idx.shape[0] - 1), dtype=bool)
+    gap = np.linalg.norm(pts[1:] - pts[:-1], axis=1)
+    alike = matches.ribbon_similarity[idx[:-1]] >= cfg.closed_similarity
+    joined = (np.diff(idx) == 1) & (gap <= cfg.low_join) & (alike | (gap <= 0.5 * cfg.low_join))
+    return pts, joined
+
+
+# --------------------------------------------------------------------------- stage
+
+
+class FreeSpaceMapper:
+    """Merges the views' free space in the model frame (stateful stage).
+
+    ``update(matches, pose, t)``: ``pose`` is the robot's pose in the model
+    frame when the pair was taken (the wall model's pose). ``body_radius``
+    is the robot's footprint, always free where the robot has been.
+    """
+
+    def __init__(self, cfg: FreeSpaceConfig, head: TrinocularHead, body_radius: float) -> None:
+        if not body_radius > 0:
+            raise ValueError(f"FreeSpaceMapper: body_radius must be > 0, got {body_radius}")
+        if cfg.min_range >= cfg.max_range:
+            raise ValueError(
+                "FreeSpaceMapper: mapping.free_space.min_range must be below max_range, got "
+                f"{cfg.min_range} >= {cfg.max_range}"
+            )
+        self.cfg = cfg
+        self.head = head
+        self.body_radius = float(body_radius)
+        self._pass_width = 2.0 * body_radius + 2.0 * cfg.wall_margin
+        r = max(1, int(round(cfg.wall_margin / cfg.resolution)))
+        self._margin_kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1))
+        self._cross = cv2.getStructuringElement(cv2.MORPH_CROSS, (3, 3))
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the merged free space."""
+        self._cells: NDArray[np.uint8] | None = None
+        self._low_hits: NDArray[np.uint8] | None = None
+        self._low_pose: SE2 | None = None
+        self._origin = (0.0, 0.0)
+        self._last: SE2 | None = None
+        self._pending = 0.0
+        self._erosion = 0.0
+        self._erosions = 0
+        self._t = 0.0
+        self._polygon = np.zeros((0, 2))
+
+    def update(
+        self,
+        matches: EdgeMatches,
+        pose: SE2,
+        t: float,
+        low: tuple[NDArray[np.float64], NDArray[np.bool_]] | None = None,
+    ) -> FreeSpace:
+        """Integrate one view seen from ``pose`` (model frame) at time ``t``;
+        ``low`` are the view's low obstacles (:func:`low_obstacles`), robot frame."""
+        if not isinstance(matches, EdgeMatches):
+            raise ValueError(
+                f"FreeSpaceMapper.update: expected EdgeMatches, got {type(matches).__name__}"
+            )
+        if not isinstance(pose, SE2):
+            raise ValueError(
+                f"FreeSpaceMapper.update: pose must be an SE2, got {type(pose).__name__}"
+            )
+        if not math.isfinite(t):
+            raise ValueError(f"FreeSpaceMapper.update: time must be finite, got {t}")
+        cfg = self.cfg
+        self._t = float(t)
+        view = view_polygon(matches, self.head, cfg, self._pass_width)
+        poly = pose.apply(view.vertices) if view is not None else np.zeros((0, 2))
+        reach = poly if poly.shape[0] else np.zeros((0, 2))
+        self._ensure(np.concatenate([reach, pose.translation[None]]), 2.0 * self.body_radius)
+        self._erode_for_motion(pose)
+        if low is not None and low[0].shape[0] and self._new_low_view(pose):
+            self._add_low(pose.apply(low[0]), low[1])
+        if view is not None:
+            self._add_view(poly, pose.apply(view.chain), view.closed)
+            self._carve(matches, pose)
+        self._add_footprint(pose)
+        self._polygon = poly
+        return self._message(pose)
+
+    # ------------------------------------------------------------------ raster
+
+    def _ensure(self, pts: NDArray[np.float64], pad: float) -> None:
+        """Grow the raster so that ``pts`` (M, 2) plus ``pad`` lie inside."""
+        cfg = self.cfg
+        res = cfg.resolution
+        lo = pts.min(axis=0) - pad
+        hi = pts.max(axis=0) + pad
+        if self._cells is None:
+            half = 0.5 * cfg.initial_size
+            c = 0.5 * (lo + hi)
+            lo = np.minimum(lo, c - half)
+            hi = np.maximum(hi, c + half)
+            ox = math.floor(lo[0] / res) * res
+            oy = math.floor(lo[1] / res) * res
+            w = int(math.ceil((hi[0] - ox) / res))
+            h = int(math.ceil((hi[1] - oy) / res))
+            self._origin = (ox, oy)
+            self._cells = np.zeros((h, w), dtype=np.uint8)
+            self._low_hits = np.zeros((h, w), dtype=np.uint8)
+            return
+        h, w = self._cells.shape
+        ox, oy = self._origin
+        j0 = math.floor((lo[0] - ox) / res)
+        i0 = math.floor((lo[1] - oy) / res)
+        j1 = math.ceil((hi[0] - ox) / res)
+        i1 = math.ceil((hi[1] - oy) / res)
+        if j0 >= 0 and i0 >= 0 and j1 <= w and i1 <= h:
+            return
+        grow = int(math.ceil(cfg.grow_margin / res))
+        limit = int(math.ceil(cfg.max_size / res))
+        left = grow if j0 < 0 else 0
+        left = max(left, -j0) if j0 < 0 else 0
+        below = max(grow, -i0) if i0 < 0 else 0
+        rightw = max(grow, j1 - w) if j1 > w else 0
+        above = max(grow, i1 - h) if i1 > h else 0
+        # Never beyond max_size on a side: clip the growth.
+        left = min(left, max(0, limit - w))
+        rightw = min(rightw, max(0, limit - w - left))
+        below = min(below, max(0, limit - h))
+        above = min(above, max(0, limit - h - below))
+        if left == rightw == below == above == 0:
+            return
+        assert self._low_hits is not None
+        grown = np.zeros((h + below + above, w + left + rightw), dtype=np.uint8)
+        grown[below : below + h, left : left + w] = self._cells
+        self._cells = grown
+        hits = np.zeros_like(grown)
+        hits[below : below + h, left : left + w] = self._low_hits
+        self._low_hits = hits
+        self._origin = (ox - left * res, oy - below * res)
+
+    def _to_cells(self, pts: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Model-frame points (M, 2) -> raster coordinates (column, row), cell units."""
+        res = self.cfg.resolution
+        return np.stack(
+            [(pts[:, 0] - self._origin[0]) / res - 0.5, (pts[:, 1] - self._origin[1]) / res - 0.5],
+            axis=-1,
+        )
+
+    def _erode_for_motion(self, pose: SE2) -> None:
+        cfg = self.cfg
+        if self._last is not None:
+            step = self._last.between(pose)
+            grow = cfg.erosion_per_m * math.hypot(step.x, step.y) + cfg.erosion_per_rad * abs(
+                step.theta
+            )
+            self._pending += grow
+            self._erosion += grow
+        self._last = pose
+        assert self._cells is not None
+        while self._pending >= cfg.resolution:
+            self._pending -= cfg.resolution
+            free = (self._cells & FREE).astype(np.uint8)
+            # Alternate a cross and a square: an octagon, close to a disc.
+            kernel = self._cross if self._erosions % 2 == 0 else np.ones((3, 3), np.uint8)
+            kept = cv2.erode(free, kernel, borderValue=0)
+            self._cells &= ~FREE
+            self._cells |= kept
+            self._erosions += 1
+
+    def _add_view(
+        self, poly: NDArray[np.float64], chain: NDArray[np.float64], closed: NDArray[np.bool_]
+    ) -> None:
+        assert self._cells is not None
+        h, w = self._cells.shape
+        c = self._to_cells(poly)
+        j0 = max(0, int(math.floor(c[:, 0].min())) - 3)
+        i0 = max(0, int(math.floor(c[:, 1].min())) - 3)
+        j1 = min(w, int(math.ceil(c[:, 0].max())) + 4)
+        i1 = min(h, int(math.ceil(c[:, 1].max())) + 4)
+        if j1 <= j0 or i1 <= i0:
+            return
+        local = np.zeros((i1 - i0, j1 - j0), dtype=np.uint8)
+        fixed = np.round((c - [j0, i0]) * (1 << _SHIFT)).astype(np.int32)
+        cv2.fillPoly(local, [fixed.reshape(-1, 1, 2)], 1, lineType=cv2.LINE_8, shift=_SHIFT)
+        seen = local.astype(bool)
+        free = cv2.erode(local, self._margin_kernel, borderValue=0).astype(bool)
+        window = self._cells[i0:i1, j0:j1]
+        window[seen] = (window[seen] | SEEN) & ~OBSTACLE
+        window[free] |= FREE
+        window[(window & LOW) > 0] &= ~FREE
+        # The view's closing segments are solid evidence.
+        cc = self._to_cells(chain)
+        fc = np.round(cc * (1 << _SHIFT)).astype(np.int32)
+        for k in np.flatnonzero(closed):
+            self._obstacle_line(fc[k], fc[k + 1])
+
+    def _obstacle_line(self, a: NDArray[np.int32], b: NDArray[np.int32]) -> None:
+        """Set OBSTACLE along a segment (fixed-point cell coordinates), keeping other flags."""
+        assert self._cells is not None
+        h, w = self._cells.shape
+        x0, y0 = int(min(a[0], b[0])) >> _SHIFT, int(min(a[1], b[1])) >> _SHIFT
+        x1, y1 = int(max(a[0], b[0])) >> _SHIFT, int(max(a[1], b[1])) >> _SHIFT
+        j0, i0 = max(0, x0 - 2), max(0, y0 - 2)
+        j1, i1 = min(w, x1 + 3), min(h, y1 + 3)
+        if j1 <= j0 or i1 <= i0:
+            return
+        mask = np.zeros((i1 - i0, j1 - j0), dtype=np.uint8)
+        off = np.array([j0 << _SHIFT, i0 << _SHIFT], dtype=np.int32)
+        pa, pb = a - off, b - off
+        cv2.line(mask, (int(pa[0]), int(pa[1])), (int(pb[0]), int(pb[1])), 1, 2, cv2.LINE_8, _SHIFT)
+        window = self._cells[i0:i1, j0:j1]
+        hit = mask.astype(bool)
+        window[hit] = (window[hit] | OBSTACLE) & ~FREE
+
+    def _new_low_view(self, pose: SE2) -> bool:
+        """Low obstacles count once per viewpoint: the same view repeats its
+        mismatches, so hits add up only after the robot moved
+        ``low_view_spacing`` (or turned a tenth of a radian per 0.1 m of it)."""
+        last = self._low_pose
+        if last is not None:
+            step = last.between(pose)
+            moved = math.hypot(step.x, step.y) + abs(step.theta)
+            if moved < self.cfg.low_view_spacing:
+                return False
+        self._low_pose = pose
+        return True
+
+    def _add_low(self, pts: NDArray[np.float64], joined: NDArray[np.bool_]) -> None:
+        """Mark low obstacles (model frame points and the solid ribbons between them)."""
+        assert self._cells is not None
+        cfg = self.cfg
+        h, w = self._cells.shape
+        c = self._to_cells(pts)
+        r = max(1, int(math.ceil(cfg.low_radius / cfg.resolution)))
+        mask = np.zeros((h, w), dtype=np.uint8)
+        fc = np.round(c * (1 << _SHIFT)).astype(np.int32)
+        for m in range(fc.shape[0]):
+            cv2.circle(mask, (int(fc[m, 0]), int(fc[m, 1])), r << _SHIFT, 1, -1, cv2.LINE_8, _SHIFT)
+        for m in np.flatnonzero(joined):
+            cv2.line(
+                mask,
+                (int(fc[m, 0]), int(fc[m, 1])),
+                (int(fc[m + 1, 0]), int(fc[m + 1, 1])),
+                1,
+                2 * r,
+                cv2.LINE_8,
+                _SHIFT,
+            )
+        assert self._low_hits is not None
+        hit = mask.astype(bool)
+        self._low_hits[hit] = np.minimum(self._low_hits[hit], 254) + 1
+        low = hit & (self._low_hits >= cfg.low_min_views)
+        self._cells[low] = (self._cells[low] | LOW) & ~FREE
+
+    def _carve(self, matches: EdgeMatches, pose: SE2) -> None:
+        """Matches are solid: clear the free space around the well localised ones."""
+        assert self._cells is not None
+        cfg = self.cfg
+        good = matches.depth_sigma <= cfg.carve_max_sigma
+        if not np.any(good):
+            return
+        pts = pose.apply(matches.points[good, :2])
+        c = self._to_cells(pts)
+        r = cfg.carve_radius / cfg.resolution
+        h, w = self._cells.shape
+        rr = int(math.ceil(r))
+        offs = np.arange(-rr, rr + 1)
+        dj, di = np.meshgrid(offs, offs)
+        disc = (dj**2 + di**2) <= r * r + 1e-9
+        dj, di = dj[disc], di[disc]
+        ci = np.rint(c[:, 1]).astype(np.int64)[:, None] + di[None, :]
+        cj = np.rint(c[:, 0]).astype(np.int64)[:, None] + dj[None, :]
+        inside = (ci >= 0) & (ci < h) & (cj >= 0) & (cj < w)
+        ci, cj = ci[inside], cj[inside]
+        self._cells[ci, cj] = (self._cells[ci, cj] & ~FREE) | OBSTACLE
+
+    def _add_footprint(self, pose: SE2) -> None:
+        assert self._cells is not None
+        c = self._to_cells(pose.translation[None])[0]
+        r = self.body_radius / self.cfg.resolution
+        h, w = self._cells.shape
+        rr = int(math.ceil(r))
+        i0, i1 = max(0, int(c[1]) - rr - 1), min(h, int(c[1]) + rr + 2)
+        j0, j1 = max(0, int(c[0]) - rr - 1), min(w, int(c[0]) + rr + 2)
+        if i1 <= i0 or j1 <= j0:
+            return
+        ii, jj = np.mgrid[i0:i1, j0:j1]
+        # Cells entirely inside the footprint: their far corner within the radius.
+        far = np.hypot(np.abs(jj - c[0]) + 0.5, np.abs(ii - c[1]) + 0.5) <= r
+        window = self._cells[i0:i1, j0:j1]
+        window[far] = (window[far] | FREE | SEEN) & ~(OBSTACLE | LOW)
+
+    def _message(self, pose: SE2) -> FreeSpace:
+        assert self._cells is not None
+        return FreeSpace(
+            t=self._t,
+            polygon=self._polygon.copy(),
+            cells=self._cells.copy(),
+            origin=self._origin,
+            resolution=self.cfg.resolution,
+            pose=pose,
+            erosion=self._erosion,
+        )

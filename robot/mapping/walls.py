@@ -1,0 +1,1412 @@
+"""Wall model from edge matches: spines, walls, doors (Mobi, Triendl and Kriegman 1987).
+
+The paper's model of a building: a flat floor carrying straight vertical
+walls with hinged doors, plus "other objects" the model cannot explain.
+Per stereo pair (:meth:`WallMapper.update`):
+
+1. Tentative walls (:func:`tentative_walls`): ribbons between neighbouring
+   matches whose grey levels look alike in both images, of plausible length,
+   with both ends well localised.
+2. Main wall direction (:func:`main_direction`): the ribbons' direction
+   angles are clustered with weights proportional to their lengths; the most
+   prominent angle is the direction of the main walls. Buildings also have
+   perpendicular walls, so with ``orthogonal`` the angles are folded modulo
+   90 degrees and spines run along both axes. The direction is fixed while
+   the robot still stands where it started (the odometry heading is exact
+   there) and stays the reference of the model afterwards.
+3. Pose correction (the odometry correction by vision of Mobi's companion
+   papers), an extended Kalman filter on the robot's pose in the model
+   frame: the odometry's translation predicts it, with its turn corrected by
+   a visual compass (the bearings of the far edges seen in this view and the
+   last); the matches that lie on known spines correct it (a point on a
+   spine measures the robot's distance from it and, with its range, the
+   heading); on walls not yet in the model, the deviation of the view's
+   fitted wall lines from the main direction corrects the heading. The model
+   frame is the odometry frame with this correction: it equals the odometry
+   (and simulator world) frame at the start, and the robot's pose in it is
+   ``correction @ odom``. With ``heading_correction`` off the two frames
+   are the same.
+4. Wall spines: unbounded vertical planes (lines seen from above) through
+   the walls, along an axis. The wall ribbons of a view are grouped by axis,
+   the side they are seen from and their offset; each group is an
+   observation of a spine, merged into the model's spine of the same axis
+   and side within the gate (offsets as weighted means, variances from the
+   matches' depth sigmas and the heading uncertainty times the range), or
+   starting a new one. A spine is one face of a wall: the two faces of a wall
+   are seen from opposite sides and stay apart.
+5. Doors (:func:`door_candidates`): the ribbon between two not necessarily
+   neighbouring matches that are ``door_min_width`` to ``door_max_width``
+   apart, have edges of strong brightness difference, are dark inside and
+   bright outside or the reverse, and lie on one spine (the paper's four
+   rules); a closed one is also plain inside (few edges, little spread: a
+   poster of the same width is not a door). If the ribbons inside
+   look alike in both images it is a closed door, if they look very
+   different (or the matches inside lie far behind the spine: a room seen
+   through the doorway) an open door, otherwise just a door. Doors are
+   merged by position along their spine; their kind is the majority vote.
+6. Walls: each spine keeps a 1-D evidence raster along its direction
+   (``bin_size``); wall ribbons vote for the bins they cover, doors cut
+   their doorway out of it; runs of voted bins are the wall segments.
+7. Other objects: tentative walls not explained by a spine (a pillar, a box,
+   a diagonal wall), merged by their end points.
+
+Angles are radians, lengths metres; the model frame is described above.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+
+from robot.core.camera import TrinocularHead
+from robot.core.config import WallModelConfig
+from robot.core.geometry import SE2, wrap_angle
+from robot.perception.edge_stereo import EdgeMatches
+
+KINDS = ("wall", "closed_door", "open_door", "door", "other")
+"""Names of the segment kinds, indexed by ``WallModel.segment_kind``."""
+WALL, CLOSED_DOOR, OPEN_DOOR, DOOR, OTHER = range(5)
+_DOOR_KINDS = (CLOSED_DOOR, OPEN_DOOR, DOOR)
+
+
+# --------------------------------------------------------------------------- message
+
+
+@dataclass(frozen=True)
+class WallModel:
+    """The accumulated wall model at one instant, in the model frame.
+
+    The model frame is the odometry frame corrected by the wall directions
+    (see the module docstring); it equals the odometry frame at the start.
+    """
+
+    t: float
+    """Time of the last stereo pair integrated, s."""
+    pose: SE2
+    """Robot pose in the model frame at ``t``."""
+    correction: SE2
+    """Model-from-odometry transform: ``pose = correction @ odom``."""
+    position_sigma: float
+    """Uncertainty of the position of ``pose``, m (1 sigma, mean of x and y)."""
+    heading_sigma: float
+    """Uncertainty of the heading of ``pose``, rad (1 sigma)."""
+    localised_points: int
+    """Wall points of the last view that corrected the pose against the spines."""
+    main_direction: float | None
+    """Direction of the main walls, rad in [0, pi) (None until found)."""
+    spine_direction: NDArray[np.float64]
+    """Direction of each spine (S,), rad in [0, pi)."""
+    spine_offset: NDArray[np.float64]
+    """Signed distance of each spine line from the origin along its normal
+    (-sin, cos) of the direction (S,), m."""
+    spine_sigma: NDArray[np.float64]
+    """Uncertainty of each spine's offset (S,), m (1 sigma)."""
+    spine_extent: NDArray[np.float64]
+    """Observed extent of each spine along its direction (S, 2): first and last
+    coordinate ``direction . p`` of the walls seen on it, m."""
+    spine_support: NDArray[np.float64]
+    """Total length of wall ribbons observed on each spine (S,), m (summed over views)."""
+    spine_side: NDArray[np.int8]
+    """Side each spine is seen from (S,): +1 from the side its normal points to, -1 the other."""
+    segment_start: NDArray[np.float64]
+    """Start point of each segment (K, 2), model frame, m."""
+    segment_end: NDArray[np.float64]
+    """End point of each segment (K, 2), model frame, m."""
+    segment_kind: NDArray[np.int8]
+    """Kind of each segment (K,): index into ``KINDS``."""
+    segment_spine: NDArray[np.intp]
+    """Spine each segment lies on (K,); -1 for other objects."""
+    segment_observations: NDArray[np.int32]
+    """Views that saw each segment (K,) (wall segments: the most-voted bin's count)."""
+    view_walls: NDArray[np.float64]
+    """Tentative walls of the last view (M, 2, 2): end points, model frame, m."""
+
+    @property
+    def n_spines(self) -> int:
+        return int(self.spine_offset.shape[0])
+
+    def spine_endpoints(self) -> NDArray[np.float64]:
+        """End points (S, 2, 2) of each spine over its observed extent, model frame, m."""
+        d = np.stack([np.cos(self.spine_direction), np.sin(self.spine_direction)], axis=-1)
+        n = np.stack([-d[:, 1], d[:, 0]], axis=-1)
+        base = n * self.spine_offset[:, None]
+        a = base + d * self.spine_extent[:, 0:1]
+        b = base + d * self.spine_extent[:, 1:2]
+        return np.stack([a, b], axis=1)
+
+    def segments_of_kind(self, kind: int) -> NDArray[np.float64]:
+        """End points (M, 2, 2) of the segments of ``kind`` (an index into KINDS)."""
+        sel = self.segment_kind == kind
+        return np.stack([self.segment_start[sel], self.segment_end[sel]], axis=1)
+
+    def doors(self) -> tuple[NDArray[np.float64], NDArray[np.int8]]:
+        """Centres (D, 2) and kinds (D,) of the doors of any kind."""
+        sel = np.isin(self.segment_kind, _DOOR_KINDS)
+        centre = 0.5 * (self.segment_start[sel] + self.segment_end[sel])
+        return centre, self.segment_kind[sel]
+
+
+# --------------------------------------------------------------------------- per-view functions
+
+
+def tentative_walls(
+    matches: EdgeMatches, camera_xy: NDArray[np.float64], cfg: WallModelConfig
+) -> tuple[NDArray[np.bool_], NDArray[np.float64]]:
+    """Ribbons (N-1,) that look like walls, and the uncertainty of their direction.
+
+    A tentative wall looks alike in both images (``wall_similarity``), has a
+    plausible length and a direction known within ``max_angle_sigma_deg``.
+    The direction error comes from each end's depth error, which moves the
+    end along its ray from the camera at ``camera_xy`` (robot frame): only
+    the part across the ribbon turns it, so a wall seen at a grazing angle
+    stays precise far out. Returns (mask, direction sigma in rad).
+    """
+    n = len(matches)
+    if n < 2:
+        return np.zeros(0, dtype=bool), np.zeros(0)
+    p = matches.points[:, :2]
+    sig = point_sigmas(matches, camera_xy, cfg)
+    ray = _unit(p - camera_xy)
+    vec = p[1:] - p[:-1]
+    length = np.linalg.norm(vec, axis=1)
+    u = vec / np.maximum(length, 1e-9)[:, None]
+    across_a = np.abs(ray[:-1, 0] * u[:, 1] - ray[:-1, 1] * u[:, 0]) * sig[:-1]
+    across_b = np.abs(ray[1:, 0] * u[:, 1] - ray[1:, 1] * u[:, 0]) * sig[1:]
+    floor = cfg.point_sigma_floor
+    sigma_angle = np.sqrt(across_a**2 + across_b**2 + 2 * floor**2) / np.maximum(length, 1e-9)
+    mask = (
+        (matches.ribbon_similarity >= cfg.wall_similarity)
+        & (length >= cfg.min_ribbon)
+        & (length <= cfg.max_ribbon)
+        & (sigma_angle <= math.radians(cfg.max_angle_sigma_deg))
+    )
+    return mask, sigma_angle
+
+
+def _alike(matches: EdgeMatches, cfg: WallModelConfig) -> NDArray[np.bool_]:
+    """Ribbons (N-1,) alike in both images and of a plausible wall length."""
+    p = matches.points[:, :2]
+    length = np.linalg.norm(p[1:] - p[:-1], axis=1)
+    return (
+        (matches.ribbon_similarity >= cfg.wall_similarity)
+        & (length >= cfg.min_ribbon)
+        & (length <= cfg.max_ribbon)
+    )
+
+
+def point_sigmas(
+    matches: EdgeMatches, camera_xy: NDArray[np.float64], cfg: WallModelConfig
+) -> NDArray[np.float64]:
+    """Error of each match along its ray from the camera (N,), m (1 sigma).
+
+    ``depth_sigma`` is along the optical axis; along the ray it is larger by
+    1 / cos(bearing).
+    """
+    ray = _unit(matches.points[:, :2] - camera_xy)
+    return matches.depth_sigma / np.maximum(ray[:, 0], 0.2)
+
+
+def _unit(v: NDArray[np.float64]) -> NDArray[np.float64]:
+    return v / np.maximum(np.linalg.norm(v, axis=1), 1e-9)[:, None]
+
+
+def main_direction(
+    angles: NDArray[np.float64], weights: NDArray[np.float64], period: float, tolerance: float
+) -> tuple[float, float]:
+    """Most prominent direction of ``angles`` (rad) modulo ``period``.
+
+    A length-weighted circular histogram (1 degree bins, smoothed over the
+    tolerance) gives the peak; the weighted circular mean of the angles
+    within ``tolerance`` of it refines it. Returns (direction in
+    [0, period), weight within tolerance); (nan, 0) without angles.
+    """
+    a = np.asarray(angles, dtype=np.float64)
+    w = np.asarray(weights, dtype=np.float64)
+    if a.shape[0] == 0 or not np.any(w > 0):
+        return math.nan, 0.0
+    scale = 2.0 * math.pi / period
+    bins = max(8, int(round(period / math.radians(1.0))))
+    idx = np.floor((np.mod(a, period) / period) * bins).astype(np.intp) % bins
+    hist = np.bincount(idx, weights=w, minlength=bins)
+    half = max(1, int(round(tolerance / period * bins)))
+    kernel_offsets = np.arange(-half, half + 1)
+    smooth = np.zeros(bins)
+    for k in kernel_offsets:
+        smooth += np.roll(hist, k)
+    peak = (int(np.argmax(smooth)) + 0.5) / bins * period
+    dev = np.abs(_wrap_period(a - peak, period))
+    near = dev <= tolerance
+    if not np.any(near):
+        return float(peak), 0.0
+    z = np.sum(w[near] * np.exp(1j * scale * a[near]))
+    mean = (math.atan2(z.imag, z.real) / scale) % period
+    return float(mean), float(np.sum(w[near]))
+
+
+def _wrap_period(x: NDArray[np.float64] | float, period: float) -> NDArray[np.float64]:
+    """Wrap angles into [-period/2, period/2)."""
+    return (np.asarray(x, dtype=np.float64) + 0.5 * period) % period - 0.5 * period
+
+
+def robust_line(
+    t: NDArray[np.float64],
+    o: NDArray[np.float64],
+    sigma: NDArray[np.float64],
+    iterations: int = 4,
+) -> tuple[float, float] | None:
+    """Slope of the line ``o = a + slope * t`` through points with errors
+    ``sigma`` (all (N,)), robust to outliers (Tukey's biweight, c = 4.685).
+
+    Walls carry recessed doors and mismatches with heavy tails; the biweight
+    lets the majority surface decide. Returns (slope, its variance) or None
+    when fewer than 3 points keep weight or they do not span a line.
+    """
+    w0 = 1.0 / sigma**2
+    w = w0.copy()
+    slope = 0.0
+    var = math.inf
+    for _ in range(iterations):
+        sw = float(np.sum(w))
+        if sw <= 0.0 or np.count_nonzero(w) < 3:
+            return None
+        tm = float(np.sum(w * t)) / sw
+        om = float(np.sum(w * o)) / sw
+        stt = float(np.sum(w * (t - tm) ** 2))
+        if stt <= 1e-12:
+            return None
+        slope = float(np.sum(w * (t - tm) * (o - om))) / stt
+        z = (o - om - slope * (t - tm)) / (4.685 * sigma)
+        w = w0 * np.where(np.abs(z) < 1.0, (1.0 - z**2) ** 2, 0.0)
+        var = 1.0 / stt
+    if np.count_nonzero(w) < 3:
+        return None
+    return slope, var
+
+
+def pairwise_slope(
+    t: NDArray[np.float64], o: NDArray[np.float64], sigma: NDArray[np.float64], min_span: float
+) -> tuple[float, float] | None:
+    """Slope of the line ``o = a + slope * t`` as the weighted median of the
+    slopes between all pairs of points at least ``min_span`` apart along t
+    (Theil and Sen), weights span^2 over the pair's variance.
+
+    A wall carries recessed doors a few centimetres behind its face: pairs
+    within one surface agree, pairs across surfaces scatter, and the median
+    keeps to the majority. Returns (slope, its variance) or None without pairs.
+    """
+    i, j = np.triu_indices(t.shape[0], k=1)
+    dt = t[j] - t[i]
+    keep = np.abs(dt) >= max(min_span, 1e-9)
+    if np.count_nonzero(keep) < 2:
+        return None
+    i, j, dt = i[keep], j[keep], dt[keep]
+    slopes = (o[j] - o[i]) / dt
+    var = (sigma[i] ** 2 + sigma[j] ** 2) / dt**2
+    w = 1.0 / var
+    order = np.argsort(slopes, kind="stable")
+    cw = np.cumsum(w[order])
+    k = int(np.searchsorted(cw, 0.5 * cw[-1]))
+    med = float(slopes[order][min(k, order.shape[0] - 1)])
+    # Spread: the weighted median absolute deviation, over the independent points.
+    dev = np.abs(slopes - med)
+    od = np.argsort(dev, kind="stable")
+    cd = np.cumsum(w[od])
+    mad = float(dev[od][min(int(np.searchsorted(cd, 0.5 * cd[-1])), od.shape[0] - 1)])
+    n_eff = max(1.0, t.shape[0] / 2.0)
+    sd = max(1.4826 * mad, math.sqrt(1.0 / float(np.sum(w)))) / math.sqrt(n_eff)
+    return med, sd * sd
+
+
+@dataclass(frozen=True)
+class DoorCandidate:
+    """A door seen in one view (before merging)."""
+
+    i: int
+    """First match (reference image order)."""
+    j: int
+    """Second match."""
+    kind: int
+    """CLOSED_DOOR, OPEN_DOOR or DOOR."""
+    contrast: float
+    """Smallest brightness difference between inside and outside, grey levels."""
+
+
+def door_candidates(
+    matches: EdgeMatches,
+    points: NDArray[np.float64],
+    on_spine: NDArray[np.intp],
+    behind: NDArray[np.float64],
+    cfg: WallModelConfig,
+) -> list[DoorCandidate]:
+    """Doors of one view by the paper's four rules, non-overlapping, best first.
+
+    ``points`` are the matches in the model frame (N, 2); ``on_spine`` the
+    spine each match lies on (N,) (-1 none); ``behind`` how far each match
+    lies behind that spine as seen from the robot (N,), m (for open doors).
+    """
+    n = len(matches)
+    if n < 2:
+        return []
+    span = cfg.door_max_span
+    ii, jj = [], []
+    for s in range(1, min(span, n - 1) + 1):
+        ii.append(np.arange(0, n - s))
+        jj.append(np.arange(s, n))
+    i = np.concatenate(ii)
+    j = np.concatenate(jj)
+    width = np.linalg.norm(points[j] - points[i], axis=1)
+    ok = (width >= cfg.door_min_width) & (width <= cfg.door_max_width)
+    ok &= (on_spine[i] >= 0) & (on_spine[i] == on_spine[j])
+    ok &= (matches.depth_sigma[i] <= cfg.max_depth_sigma) & (
+        matches.depth_sigma[j] <= cfg.max_depth_sigma
+    )
+    g = matches.grey_ref
+    out_l, in_l = g[i, 0], g[i, 1]
+    in_r, out_r = g[j, 0], g[j, 1]
+    dark_inside = np.minimum(out_l, out_r) - np.maximum(in_l, in_r)
+    bright_inside = np.minimum(in_l, in_r) - np.maximum(out_l, out_r)
+    contrast = np.maximum(dark_inside, bright_inside)
+    sign = matches.sign
+    pattern = ((sign[i] < 0) & (sign[j] > 0) & (dark_inside >= cfg.door_contrast)) | (
+        (sign[i] > 0) & (sign[j] < 0) & (bright_inside >= cfg.door_contrast)
+    )
+    ok &= pattern
+    cand = np.flatnonzero(ok)
+    if cand.shape[0] == 0:
+        return []
+    order = cand[np.argsort(-contrast[cand], kind="stable")]
+    taken = np.zeros(n, dtype=bool)
+    rib = matches.ribbon_similarity
+    out: list[DoorCandidate] = []
+    for c in order:
+        a, b = int(i[c]), int(j[c])
+        if np.any(taken[a : b + 1]):
+            continue
+        inner_sim = rib[a:b]
+        inner_pts = np.arange(a + 1, b)
+        far = inner_pts.shape[0] > 0 and bool(np.any(behind[inner_pts] > cfg.open_depth))
+        if far or float(inner_sim.min()) < cfg.open_similarity:
+            kind = OPEN_DOOR
+        elif not _plain_inside(matches, a, b, cfg):
+            continue  # a poster or a picture on the wall, not a door leaf
+        elif float(inner_sim.min()) >= cfg.wall_similarity and (
+            inner_pts.shape[0] == 0 or bool(np.all(np.abs(behind[inner_pts]) <= cfg.open_depth))
+        ):
+            kind = CLOSED_DOOR
+        else:
+            kind = DOOR
+        taken[a : b + 1] = True
+        out.append(DoorCandidate(a, b, kind, float(contrast[c])))
+    return out
+
+
+def _plain_inside(matches: EdgeMatches, a: int, b: int, cfg: WallModelConfig) -> bool:
+    """A door leaf is plain between its jambs: few edges and little grey-level
+    spread (a poster of the same width has a picture and text)."""
+    u0, u1 = float(matches.u_ref[a]), float(matches.u_ref[b])
+    pos = matches.left_edges.positions
+    inner = np.count_nonzero((pos > u0 + 2.0) & (pos < u1 - 2.0))
+    if inner > cfg.door_max_inner_edges:
+        return False
+    std = matches.ribbon_std_ref[a:b]
+    return bool(std.shape[0] == 0 or float(std.max()) <= cfg.door_max_std)
+
+
+# --------------------------------------------------------------------------- model state
+
+
+@dataclass
+class _Spine:
+    axis: int
+    side: int
+    offset: float
+    info: float
+    """Summed weight (1 / variance) of the observations merged, 1/m^2."""
+    floor: float
+    """Least variance of the offset, m^2."""
+    support: float
+    lo: int
+    """Bin index of votes[0]."""
+    votes: NDArray[np.int32]
+    extent: list[float]
+    seen_frames: int = 0
+
+    def vote(self, t0: float, t1: float, bin_size: float) -> None:
+        a, b = (t0, t1) if t0 <= t1 else (t1, t0)
+        k0, k1 = math.floor(a / bin_size), math.floor(b / bin_size)
+        self._ensure(k0, k1)
+        self.votes[k0 - self.lo : k1 - self.lo + 1] += 1
+        self.extent[0] = min(self.extent[0], a)
+        self.extent[1] = max(self.extent[1], b)
+
+    def _ensure(self, k0: int, k1: int) -> None:
+        hi = self.lo + self.votes.shape[0] - 1
+        if k0 >= self.lo and k1 <= hi:
+            return
+        new_lo = min(self.lo, k0) - 16
+        new_hi = max(hi, k1) + 16
+        grown = np.zeros(new_hi - new_lo + 1, dtype=np.int32)
+        grown[self.lo - new_lo : self.lo - new_lo + self.votes.shape[0]] = self.votes
+        self.lo = new_lo
+        self.votes = grown
+
+    @property
+    def var(self) -> float:
+        """Variance of the offset, m^2."""
+        return 1.0 / self.info + self.floor
+
+    def observe(self, offset: float, var: float) -> None:
+        """Merge an observation (weighted mean)."""
+        w = 1.0 / var
+        self.offset = (self.info * self.offset + w * offset) / (self.info + w)
+        self.info += w
+
+    def absorb(self, other: _Spine) -> None:
+        w1, w2 = self.info, other.info
+        self.offset = (w1 * self.offset + w2 * other.offset) / (w1 + w2)
+        self.info = w1 + w2
+        self.support += other.support
+        self.seen_frames += other.seen_frames
+        self._ensure(other.lo, other.lo + other.votes.shape[0] - 1)
+        s = other.lo - self.lo
+        self.votes[s : s + other.votes.shape[0]] += other.votes
+        self.extent = [min(self.extent[0], other.extent[0]), max(self.extent[1], other.extent[1])]
+
+
+@dataclass
+class _Door:
+    spine: _Spine
+    t0: float
+    t1: float
+    weight: float
+    votes: NDArray[np.int32] = field(default_factory=lambda: np.zeros(5, dtype=np.int32))
+    n: int = 0
+
+    @property
+    def centre(self) -> float:
+        return 0.5 * (self.t0 + self.t1)
+
+    @property
+    def kind(self) -> int:
+        v = self.votes
+        for k in (CLOSED_DOOR, OPEN_DOOR):
+            if 2 * v[k] > self.n:
+                return k
+        return DOOR
+
+
+@dataclass(frozen=True)
+class _ViewGroup:
+    """Wall ribbons of one view on one axis, side and offset (a spine observation)."""
+
+    axis: int
+    side: int
+    ribbons: NDArray[np.intp]
+    points: NDArray[np.intp]
+
+
+# --------------------------------------------------------------------------- stage
+
+
+class WallMapper:
+    """Accumulates the wall model over the robot's moves (stateful stage).
+
+    ``update(matches, odom_pose, t)`` integrates one view: ``odom_pose`` is
+    the robot's odometry pose when the pair was taken. The camera position
+    comes from the stereo head (rays from the reference camera).
+
+    The robot's pose in the model frame is tracked by an extended Kalman
+    filter (see the module docstring, step 3).
+    """
+
+    def __init__(self, cfg: WallModelConfig, head: TrinocularHead) -> None:
+        _check_config(cfg)
+        self.cfg = cfg
+        self.head = head
+        m = head.reference.mount
+        self._cam = np.array([m.x, m.y])
+        self._period = 0.5 * math.pi if cfg.orthogonal else math.pi
+        self._tol = math.radians(cfg.direction_tolerance_deg)
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the model and the pose correction."""
+        self._pose: SE2 | None = None
+        self._odom: SE2 | None = None
+        self._cov = np.zeros((3, 3))
+        self._start_var = 0.0
+        self._direction: float | None = None
+        self._dir_sum = 0j
+        self._dir_weight = 0.0
+        self._dir_support = 0.0
+        self._spines: list[_Spine] = []
+        self._doors: list[_Door] = []
+        self._other_ends = np.zeros((0, 2, 2))
+        self._other_n = np.zeros(0, dtype=np.int64)
+        self._t = 0.0
+        self._view_walls = np.zeros((0, 2, 2))
+        self._frames = 0
+        self._localised = 0
+        self._prev: EdgeMatches | None = None
+        self._image: NDArray[np.uint8] | None = None
+
+    # ------------------------------------------------------------------ public
+
+    @property
+    def pose(self) -> SE2 | None:
+        """Robot pose in the model frame after the last update (None before the first)."""
+        return self._pose
+
+    @property
+    def ready(self) -> bool:
+        """The main direction is fixed (the model has its reference)."""
+        return self._direction is not None
+
+    def update(
+        self,
+        matches: EdgeMatches,
+        odom_pose: SE2,
+        t: float,
+        image: NDArray[np.uint8] | None = None,
+    ) -> WallModel:
+        """Integrate one view and return the model.
+
+        ``image`` is the reference image of the view (optional): with it a door's
+        jambs must continue down towards the floor (a poster hangs higher).
+        """
+        if not isinstance(matches, EdgeMatches):
+            raise ValueError(
+                f"WallMapper.update: expected EdgeMatches, got {type(matches).__name__}"
+            )
+        if not isinstance(odom_pose, SE2):
+            raise ValueError(
+                f"WallMapper.update: odom_pose must be an SE2, got {type(odom_pose).__name__}"
+            )
+        if not math.isfinite(t):
+            raise ValueError(f"WallMapper.update: time must be finite, got {t}")
+        if image is not None and (
+            not isinstance(image, np.ndarray) or image.ndim != 2 or image.dtype != np.uint8
+        ):
+            raise ValueError("WallMapper.update: image must be a (H, W) uint8 array")
+        self._image = image
+        self._predict(odom_pose, matches)
+        self._t = float(t)
+        self._frames += 1
+        self._integrate(matches)
+        self._image = None
+        return self._message()
+
+    # ------------------------------------------------------------------ pose filter
+
+    def _predict(self, odom: SE2, matches: EdgeMatches) -> None:
+        cfg = self.cfg
+        if self._pose is None or self._odom is None:
+            self._pose = odom
+            self._odom = odom
+            return
+        step = self._odom.between(odom)
+        self._odom = odom
+        dist = math.hypot(step.x, step.y)
+        var_h = (math.radians(cfg.heading_noise_deg) ** 2) * dist + (
+            math.radians(cfg.heading_rot_noise_deg) ** 2
+        ) * abs(step.theta)
+        self._start_var += var_h
+        if not cfg.heading_correction:
+            self._pose = odom
+            return
+        # Visual compass: the turn between this view and the last from the
+        # bearings of the edges seen in both (far ones move little with the
+        # translation, which the odometry gives well).
+        turn = self._visual_turn(matches, step, var_h)
+        if turn is not None:
+            eps, var_v = turn
+            step = SE2(step.x, step.y, step.theta + eps)
+            var_h = var_v
+        p = self._pose
+        c, s = math.cos(p.theta), math.sin(p.theta)
+        dxw, dyw = c * step.x - s * step.y, s * step.x + c * step.y
+        f = np.array([[1.0, 0.0, -dyw], [0.0, 1.0, dxw], [0.0, 0.0, 1.0]])
+        new = p @ step
+        ct, st = math.cos(new.theta), math.sin(new.theta)
+        rot = np.array([[ct, -st], [st, ct]])
+        q = np.zeros((3, 3))
+        q[:2, :2] = rot @ np.diag([cfg.odom_noise**2 * dist, cfg.odom_noise**2 * dist]) @ rot.T
+        q[2, 2] = var_h
+        self._cov = f @ self._cov @ f.T + q
+        self._pose = new
+
+    def _visual_turn(
+        self, matches: EdgeMatches, step: SE2, var_odo: float
+    ) -> tuple[float, float] | None:
+        """Correction of the odometry's turn since the last view (rad, variance).
+
+        Each match of this view, moved into the last view's robot frame by
+        the odometry step, should appear at the bearing of an edge of the last
+        view of the same sign and grey levels; the median bearing difference
+        over the matches farther than ``compass_min_range`` (little
+        parallax) corrects the turn. None with fewer than
+        ``compass_min_edges`` edges paired unambiguously.
+        """
+        cfg = self.cfg
+        prev = self._prev
+        self._prev = matches
+        if prev is None or len(matches) == 0 or len(prev) == 0:
+            return None
+        cam = self._cam
+        p = matches.points[:, :2]
+        far = np.linalg.norm(p - cam, axis=1) >= cfg.compass_min_range
+        if np.count_nonzero(far) < cfg.compass_min_edges:
+            return None
+        moved = step.apply(p[far]) - cam
+        b_pred = np.arctan2(moved[:, 1], moved[:, 0])
+        q = prev.points[:, :2] - cam
+        b_prev = np.arctan2(q[:, 1], q[:, 0])
+        window = max(math.radians(cfg.compass_window_deg), 3.0 * math.sqrt(var_odo))
+        diff = b_prev[None, :] - b_pred[:, None]  # (N, M)
+        grey = np.abs(prev.grey_ref[None, :, :] - matches.grey_ref[far][:, None, :]).sum(axis=2)
+        ok = (
+            (np.abs(diff) <= window)
+            & (prev.sign[None, :] == matches.sign[far][:, None])
+            & (grey <= cfg.compass_grey_tolerance)
+        )
+        # Unambiguous pairs: exactly one candidate both ways.
+        one = ok.sum(axis=1) == 1
+        cols = np.argmax(ok, axis=1)
+        unique = one & (ok.sum(axis=0)[cols] == 1)
+        if np.count_nonzero(unique) < cfg.compass_min_edges:
+            return None
+        eps = diff[np.flatnonzero(unique), cols[unique]]
+        med = float(np.median(eps))
+        mad = float(np.median(np.abs(eps - med)))
+        n = eps.shape[0]
+        sd = max(1.4826 * mad / math.sqrt(n), math.radians(cfg.compass_noise_deg))
+        if abs(med) > window:
+            return None
+        return med, sd * sd
+
+    def _apply_update(
+        self, h: NDArray[np.float64], r: NDArray[np.float64], residual_fn: object
+    ) -> int:
+        """Robust iterated update with scalar measurements.
+
+        ``h`` (M, 3) Jacobians, ``r`` (M,) variances and ``residual_fn(pose)``
+        the residuals (M,) at a pose. Tukey weights on the residuals normalised
+        by their predicted spread reject points that do not belong. Returns
+        the number of measurements that kept weight.
+        """
+        assert self._pose is not None
+        x0 = np.array(self._pose.as_tuple())
+        p0 = self._cov + np.eye(3) * 1e-12
+        info0 = np.linalg.inv(p0)
+        spread = np.sqrt(r + np.einsum("ij,jk,ik->i", h, p0, h))
+        x = x0.copy()
+        kept = 0
+        for _ in range(3):
+            z = residual_fn(SE2(x[0], x[1], x[2]))  # type: ignore[operator]
+            u = z / (4.685 * spread)
+            w = np.where(np.abs(u) < 1.0, (1.0 - u**2) ** 2, 0.0) / r
+            kept = int(np.count_nonzero(w))
+            if kept == 0:
+                return 0
+            meas = (h * w[:, None]).T @ h
+            # One view's errors are not independent (edges share the image,
+            # spines their history): cap its heading information.
+            cap = 1.0 / math.radians(self.cfg.heading_meas_floor_deg) ** 2
+            if meas[2, 2] > cap:
+                w = w * (cap / meas[2, 2])
+                meas = meas * (cap / meas[2, 2])
+            info = info0 + meas
+            cov = np.linalg.inv(info)
+            rhs = info0 @ x0 + (h * w[:, None]).T @ (h @ x - z)
+            x = cov @ rhs
+        self._pose = SE2(x[0], x[1], x[2])
+        self._cov = 0.5 * (cov + cov.T)
+        return kept
+
+    def _localise(
+        self,
+        p_robot: NDArray[np.float64],
+        wall: NDArray[np.bool_],
+        angle: NDArray[np.float64],
+        sigma_r: NDArray[np.float64],
+        ray_dir: NDArray[np.float64],
+    ) -> int:
+        """Correct the pose with the matches that lie on known spines.
+
+        Two rounds of association: the end points of the view's wall ribbons
+        and the matches within ``localise_near`` first (the pose may still be
+        uncertain: far points would find the wrong spine), then, with the
+        pose they give, every well localised match; the final update uses the
+        second set. Returns
+        the number of matches that kept weight.
+        """
+        assert self._pose is not None
+        cfg = self.cfg
+        spines = [sp for sp in self._spines if self._credible(sp)]
+        if not spines:
+            return 0
+        tol = min(self._tol + 3.0 * math.sqrt(self._cov[2, 2]), 0.45 * self._period)
+        rng = np.linalg.norm(p_robot - self._cam, axis=1)
+        near = np.flatnonzero(rng <= cfg.localise_near)
+        candidates: list[NDArray[np.intp]] = []
+        for axis in range(self._n_axes()):
+            phi = self._direction_or_zero() + axis * 0.5 * math.pi
+            rib = np.flatnonzero(wall & (np.abs(_wrap_period(angle - phi, math.pi)) <= tol))
+            candidates.append(np.unique(np.concatenate([rib, rib + 1, near])))
+        prior_pose, prior_cov = self._pose, self._cov.copy()
+        first = self._associate(p_robot, candidates, spines, sigma_r, ray_dir)
+        if first is None or self._solve(p_robot, *first) < cfg.min_localise_points:
+            self._pose, self._cov = prior_pose, prior_cov
+            return 0
+        everyone = np.arange(p_robot.shape[0])
+        second = self._associate(p_robot, [everyone] * self._n_axes(), spines, sigma_r, ray_dir)
+        self._pose, self._cov = prior_pose, prior_cov
+        if second is None:
+            return self._solve(p_robot, *first)
+        return self._solve(p_robot, *second)
+
+    def _credible(self, sp: _Spine) -> bool:
+        """A spine to localise against: seen in several views, with enough wall
+        along a long enough stretch (an object's edge is no wall)."""
+        cfg = self.cfg
+        return (
+            sp.support >= cfg.min_spine_support
+            and sp.seen_frames >= cfg.min_spine_views
+            and sp.extent[1] - sp.extent[0] >= cfg.min_spine_length
+        )
+
+    def _associate(
+        self,
+        p_robot: NDArray[np.float64],
+        candidates: list[NDArray[np.intp]],
+        spines: list[_Spine],
+        sigma_r: NDArray[np.float64],
+        ray_dir: NDArray[np.float64],
+    ) -> tuple[NDArray[np.intp], NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+        """Nearest facing spine within the gate for each candidate of each axis:
+        (match indices, normals (M, 2), offsets, variances), or None if too few."""
+        assert self._pose is not None
+        cfg = self.cfg
+        q = self._pose.apply(p_robot)
+        cam_map = self._pose.apply(self._cam)
+        c, s = math.cos(self._pose.theta), math.sin(self._pose.theta)
+        rd = ray_dir @ np.array([[c, s], [-s, c]])
+        idx, normals, offsets, variances = [], [], [], []
+        for axis, pts in enumerate(candidates):
+            if pts.shape[0] == 0:
+                continue
+            _, nrm = self._axis_vectors(axis)
+            sig_n = np.hypot(sigma_r[pts] * np.abs(rd[pts] @ nrm), cfg.point_sigma_floor)
+            o = q[pts] @ nrm
+            spread = sig_n**2 + self._cov_n(nrm, q[pts])
+            best = np.full(pts.shape[0], math.inf)
+            choice = np.full(pts.shape[0], -1)
+            usable = sig_n <= cfg.max_localise_sigma
+            for k, sp in enumerate(spines):
+                if sp.axis != axis or (float(cam_map @ nrm) - sp.offset) * sp.side <= 0.0:
+                    continue
+                zs = np.abs(o - sp.offset) / np.sqrt(spread + sp.var)
+                better = usable & (zs < best) & (zs <= cfg.localise_gate)
+                best[better] = zs[better]
+                choice[better] = k
+            sel = np.flatnonzero(choice >= 0)
+            idx.append(pts[sel])
+            normals.append(np.broadcast_to(nrm, (sel.shape[0], 2)))
+            offsets.append(np.array([spines[int(k)].offset for k in choice[sel]]))
+            variances.append(sig_n[sel] ** 2 + np.array([spines[int(k)].var for k in choice[sel]]))
+        if not idx:
+            return None
+        ii = np.concatenate(idx)
+        if ii.shape[0] < cfg.min_localise_points:
+            return None
+        return ii, np.concatenate(normals), np.concatenate(offsets), np.concatenate(variances)
+
+    def _solve(
+        self,
+        p_robot: NDArray[np.float64],
+        ii: NDArray[np.intp],
+        nn: NDArray[np.float64],
+        oo: NDArray[np.float64],
+        var: NDArray[np.float64],
+    ) -> int:
+        """Update the pose so that the matches ``ii`` lie on their spines."""
+        assert self._pose is not None
+        pr = p_robot[ii]
+
+        def residual(pose: SE2) -> NDArray[np.float64]:
+            return np.sum(nn * pose.apply(pr), axis=1) - oo
+
+        cc, ss = math.cos(self._pose.theta), math.sin(self._pose.theta)
+        rp = np.stack([cc * pr[:, 0] - ss * pr[:, 1], ss * pr[:, 0] + cc * pr[:, 1]], axis=1)
+        h = np.column_stack([nn[:, 0], nn[:, 1], nn[:, 0] * -rp[:, 1] + nn[:, 1] * rp[:, 0]])
+        return self._apply_update(h, var, residual)
+
+    def _cov_n(self, nrm: NDArray[np.float64], q: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Variance of each point's offset along ``nrm`` from the pose uncertainty (M,)."""
+        assert self._pose is not None
+        rel = q - self._pose.translation
+        h = np.column_stack(
+            [
+                np.full(q.shape[0], nrm[0]),
+                np.full(q.shape[0], nrm[1]),
+                nrm[0] * -rel[:, 1] + nrm[1] * rel[:, 0],
+            ]
+        )
+        return np.einsum("ij,jk,ik->i", h, self._cov, h)
+
+    def _correct_heading(self, delta: float, var: float) -> None:
+        """Heading update from a measured deviation ``delta`` of the wall lines (rad)."""
+        assert self._pose is not None
+        h = np.array([[0.0, 0.0, 1.0]])
+        theta0 = self._pose.theta
+
+        def residual(pose: SE2) -> NDArray[np.float64]:
+            return np.array([delta + wrap_angle(pose.theta - theta0)])
+
+        self._apply_update(h, np.array([var]), residual)
+
+    def _direction_or_zero(self) -> float:
+        return 0.0 if self._direction is None else self._direction
+
+    # ------------------------------------------------------------------ one view
+
+    def _integrate(self, matches: EdgeMatches) -> None:
+        cfg = self.cfg
+        n = len(matches)
+        self._view_walls = np.zeros((0, 2, 2))
+        if n < 2:
+            return
+        assert self._pose is not None
+        p_robot = matches.points[:, :2]
+        ray_dir = _unit(p_robot - self._cam)
+        sigma_r = point_sigmas(matches, self._cam, cfg)
+        wall, sigma_angle = tentative_walls(matches, self._cam, cfg)
+
+        def geometry() -> tuple[NDArray[np.float64], ...]:
+            assert self._pose is not None
+            q = self._pose.apply(p_robot)
+            a, b = q[:-1], q[1:]
+            vec = b - a
+            return q, a, b, np.linalg.norm(vec, axis=1), np.arctan2(vec[:, 1], vec[:, 0])
+
+        q, a, b, length, angle = geometry()
+
+        # Main direction: fixed from the views taken before the robot has moved.
+        if self._direction is None and np.any(wall):
+            self._learn_direction(wall, angle, length, sigma_angle, q, ray_dir, sigma_r)
+        if self._direction is None:
+            self._others_from(np.flatnonzero(wall), a, b)
+            self._view_walls = np.stack([a[wall], b[wall]], axis=1)
+            return
+
+        # Pose correction: against the spines, else against the main direction.
+        if cfg.heading_correction:
+            used = self._localise(p_robot, wall, angle, sigma_r, ray_dir)
+            self._localised = used
+            if used < cfg.min_localise_points:
+                sigma = math.sqrt(self._cov[2, 2])
+                tol = min(self._tol + 2.0 * sigma, 2.0 * self._tol)
+                runs = self._runs(self._direction, wall, angle, tol)
+                delta, var = self._line_deviation(self._direction, runs, q, ray_dir, sigma_r)
+                gate = max(math.radians(cfg.heading_gate_deg), 2.0 * sigma)
+                if delta is not None and abs(delta) <= gate:
+                    self._correct_heading(delta, var)
+            q, a, b, length, angle = geometry()
+        # Spine observations: ribbons alike in both images along an axis; the
+        # direction of a short one seen face on is poor, but the group's fit is not.
+        alike = _alike(matches, cfg)
+        groups = self._groups(self._direction, alike, angle, a, b)
+        self._view_walls = np.stack([a[wall], b[wall]], axis=1)
+
+        # Spines, walls and doors.
+        on_spine = np.full(n, -1, dtype=np.intp)
+        behind = np.zeros(n)
+        explained = np.zeros(n - 1, dtype=bool)
+        cam_map = self._pose.apply(self._cam)
+        precise = matches.depth_sigma <= cfg.max_depth_sigma
+        explained |= wall & ~alike
+        for g in groups:
+            spine = self._observe_spine(g, q, ray_dir, sigma_r, cam_map)
+            if spine is None:
+                continue
+            d, _ = self._axis_vectors(spine.axis)
+            for k in g.ribbons:
+                spine.support += float(length[k])
+                if precise[k] and precise[k + 1]:
+                    spine.vote(float(d @ a[k]), float(d @ b[k]), cfg.bin_size)
+            explained[g.ribbons] = True
+        self._consolidate()
+        self._assign_points(q, cam_map, on_spine, behind)
+        self._observe_doors(matches, q, on_spine, behind)
+        self._others_from(np.flatnonzero(wall & ~explained), a, b)
+
+    def _learn_direction(
+        self,
+        wall: NDArray[np.bool_],
+        angle: NDArray[np.float64],
+        length: NDArray[np.float64],
+        sigma_angle: NDArray[np.float64],
+        q: NDArray[np.float64],
+        ray_dir: NDArray[np.float64],
+        sigma_r: NDArray[np.float64],
+    ) -> None:
+        """Accumulate the main direction from the start views; fix it when done.
+
+        The length-weighted angle histogram gives a first direction, the wall
+        lines fitted along it refine it (their deviation from it).
+        """
+        cfg = self.cfg
+        start = self._start_var <= math.radians(cfg.start_heading_sigma_deg) ** 2
+        if not start and self._dir_weight > 0.0:
+            self._freeze_direction()
+            return
+        w = length / (1.0 + (sigma_angle / math.radians(1.0)) ** 2)
+        phi, support = main_direction(angle[wall], w[wall], self._period, self._tol)
+        if support <= 0.0:
+            return
+        groups = self._groups(phi, wall, angle, q[:-1], q[1:])
+        delta, var = self._line_deviation(phi, groups, q, ray_dir, sigma_r, grow=True)
+        if delta is None:
+            return
+        phi = (phi + delta) % self._period
+        scale = 2.0 * math.pi / self._period
+        self._dir_sum += complex(math.cos(scale * phi), math.sin(scale * phi)) / var
+        self._dir_weight += 1.0 / var
+        self._dir_support += float(np.sum(length[wall]))
+        if self._dir_support >= cfg.min_direction_support and (
+            not start or self._frames >= cfg.start_views
+        ):
+            self._freeze_direction()
+
+    def _freeze_direction(self) -> None:
+        scale = 2.0 * math.pi / self._period
+        phi = (math.atan2(self._dir_sum.imag, self._dir_sum.real) / scale) % self._period
+        self._direction = float(phi)
+
+    def _axis_vectors(
+        self, axis: int, direction: float | None = None
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Unit direction and normal (-sin, cos) of ``axis`` (0 main, 1 orthogonal)."""
+        base = self._direction if direction is None else direction
+        assert base is not None
+        phi = base + axis * 0.5 * math.pi
+        d = np.array([math.cos(phi), math.sin(phi)])
+        return d, np.array([-d[1], d[0]])
+
+    def _n_axes(self) -> int:
+        return 2 if self.cfg.orthogonal else 1
+
+    def _runs(
+        self, direction: float, wall: NDArray[np.bool_], angle: NDArray[np.float64], tol: float
+    ) -> list[_ViewGroup]:
+        """Runs of consecutive wall ribbons along one axis of ``direction``
+        (within ``tol``): neighbours in the image that share an end point."""
+        out: list[_ViewGroup] = []
+        for axis in range(self._n_axes()):
+            phi = direction + axis * 0.5 * math.pi
+            cand = wall & (np.abs(_wrap_period(angle - phi, math.pi)) <= tol)
+            for r0, r1 in _runs(cand):
+                out.append(_ViewGroup(axis, 0, np.arange(r0, r1), np.arange(r0, r1 + 1)))
+        return out
+
+    def _groups(
+        self,
+        direction: float,
+        wall: NDArray[np.bool_],
+        angle: NDArray[np.float64],
+        a: NDArray[np.float64],
+        b: NDArray[np.float64],
+    ) -> list[_ViewGroup]:
+        """Wall ribbons of the view along the axes of ``direction``, grouped by
+        axis, side and offset."""
+        assert self._pose is not None
+        cfg = self.cfg
+        out: list[_ViewGroup] = []
+        cam_map = self._pose.apply(self._cam)
+        idx = np.flatnonzero(wall)
+        if idx.shape[0] == 0:
+            return out
+        for axis in range(self._n_axes()):
+            phi = direction + axis * 0.5 * math.pi
+            dev = np.abs(_wrap_period(angle[idx] - phi, math.pi))
+            sel = idx[dev <= self._tol]
+            if sel.shape[0] == 0:
+                continue
+            _, nrm = self._axis_vectors(axis, direction)
+            off = 0.5 * (a[sel] + b[sel]) @ nrm
+            side = np.where(cam_map @ nrm >= off, 1, -1)
+            for s in (1, -1):
+                keep = side == s
+                ss, o = sel[keep], off[keep]
+                if ss.shape[0] == 0:
+                    continue
+                order = np.argsort(o, kind="stable")
+                ss, o = ss[order], o[order]
+                cuts = np.flatnonzero(np.diff(o) > cfg.spine_gate) + 1
+                for chunk in np.split(ss, cuts):
+                    pts = np.unique(np.concatenate([chunk, chunk + 1]))
+                    out.append(_ViewGroup(axis, s, chunk, pts))
+        return out
+
+    def _point_sigma_n(
+        self,
+        pts: NDArray[np.intp],
+        nrm: NDArray[np.float64],
+        ray_dir: NDArray[np.float64],
+        sigma_r: NDArray[np.float64],
+    ) -> NDArray[np.float64]:
+        """Error of each point along the model-frame normal ``nrm``, m."""
+        assert self._pose is not None
+        c, s = math.cos(self._pose.theta), math.sin(self._pose.theta)
+        rd = ray_dir[pts] @ np.array([[c, s], [-s, c]])  # robot -> model frame directions
+        along = np.abs(rd @ nrm)
+        return np.hypot(sigma_r[pts] * along, self.cfg.point_sigma_floor)
+
+    def _line_deviation(
+        self,
+        direction: float,
+        groups: list[_ViewGroup],
+        q: NDArray[np.float64],
+        ray_dir: NDArray[np.float64],
+        sigma_r: NDArray[np.float64],
+        grow: bool = False,
+    ) -> tuple[float | None, float]:
+        """Weighted deviation of the view's wall lines from the axes of
+        ``direction``: (rad, variance rad^2), or (None, 0) without a line.
+
+        With ``grow`` every match within 3 sigma of a group's line joins the
+        fit (far wall points are precise across the wall when seen at a
+        grazing angle).
+        """
+        cfg = self.cfg
+        num = 0.0
+        den = 0.0
+        every = np.arange(q.shape[0])
+        for g in groups:
+            if g.points.shape[0] < 2:
+                continue
+            d, nrm = self._axis_vectors(g.axis, direction)
+            pts = g.points
+            if grow:
+                sig_all = self._point_sigma_n(every, nrm, ray_dir, sigma_r)
+                o_all = q @ nrm
+                sig = self._point_sigma_n(pts, nrm, ray_dir, sigma_r)
+                w = 1.0 / sig**2
+                om = float(np.sum(w * o_all[pts]) / np.sum(w))
+                near = np.abs(o_all - om) <= 3.0 * sig_all + cfg.spine_gate
+                pts = np.union1d(pts, every[near])
+            t = q[pts] @ d
+            if pts.shape[0] < 3 or float(np.ptp(t)) < cfg.min_fit_span:
+                continue
+            o = q[pts] @ nrm
+            sig = self._point_sigma_n(pts, nrm, ray_dir, sigma_r)
+            fit = pairwise_slope(t, o, sig, cfg.min_fit_span)
+            if fit is None:
+                continue
+            slope, var = fit
+            num += math.atan(slope) / var
+            den += 1.0 / var
+        if den <= 0.0:
+            return None, 0.0
+        return num / den, 1.0 / den + math.radians(cfg.heading_meas_floor_deg) ** 2
+
+    def _observe_spine(
+        self,
+        g: _ViewGroup,
+        q: NDArray[np.float64],
+        ray_dir: NDArray[np.float64],
+        sigma_r: NDArray[np.float64],
+        cam_map: NDArray[np.float64],
+    ) -> _Spine | None:
+        """Merge the view's wall group ``g`` into its spine (or start one);
+        None when it is too uncertain to start one."""
+        cfg = self.cfg
+        d, nrm = self._axis_vectors(g.axis)
+        along = q[g.points] @ d
+        if g.points.shape[0] < 3 or float(np.ptp(along)) < cfg.min_fit_span:
+            return None  # too short to tell a wall from an object's edge
+        sig = self._point_sigma_n(g.points, nrm, ray_dir, sigma_r)
+        # Each point's offset error: its own, plus the pose's (heading times range).
+        w = 1.0 / (sig**2 + self._cov_n(nrm, q[g.points]))
+        o = q[g.points] @ nrm
+        off = float(np.sum(w * o) / np.sum(w))
+        var = 1.0 / float(np.sum(w)) + cfg.point_sigma_floor**2
+        best: _Spine | None = None
+        best_gap = math.inf
+        for sp in self._spines:
+            if sp.axis != g.axis or sp.side != g.side:
+                continue
+            gap = abs(sp.offset - off)
+            if gap <= cfg.spine_separation and gap < best_gap:
+                best, best_gap = sp, gap
+        if best is None:
+            if var > cfg.max_localise_sigma**2:
+                return None
+            best = _Spine(
+                g.axis,
+                g.side,
+                off,
+                1.0 / var,
+                cfg.spine_sigma_floor**2,
+                0.0,
+                0,
+                np.zeros(0, np.int32),
+                [math.inf, -math.inf],
+            )
+            self._spines.append(best)
+        else:
+            # Huber weight: an observation beyond 3 sigma (a heading error
+            # times a long range) moves the spine as if it were at 3 sigma.
+            z = best_gap / math.sqrt(var + best.var)
+            if z > 3.0:
+                var *= z / 3.0
+            best.observe(off, var)
+        best.seen_frames += 1
+        return best
+
+    def _consolidate(self) -> None:
+        """Merge spines whose offsets have converged (same axis and side)."""
+        cfg = self.cfg
+        spines = sorted(self._spines, key=lambda s: (s.axis, s.side, s.offset))
+        merged: list[_Spine] = []
+        for sp in spines:
+            last = merged[-1] if merged else None
+            if (
+                last is not None
+                and last.axis == sp.axis
+                and last.side == sp.side
+                and abs(last.offset - sp.offset) <= cfg.spine_separation
+            ):
+                last.absorb(sp)
+                for door in self._doors:
+                    if door.spine is sp:
+                        door.spine = last
+            else:
+                merged.append(sp)
+        self._spines = merged
+
+    def _assign_points(
+        self,
+        q: NDArray[np.float64],
+        cam_map: NDArray[np.float64],
+        on_spine: NDArray[np.intp],
+        behind: NDArray[np.float64],
+    ) -> None:
+        """Nearest spine (within door_spine_distance, facing the camera) of each match."""
+        cfg = self.cfg
+        best = np.full(q.shape[0], math.inf)
+        for k, sp in enumerate(self._spines):
+            if sp.support < cfg.min_spine_support:
+                continue
+            d, nrm = self._axis_vectors(sp.axis)
+            cam_side = float(cam_map @ nrm) - sp.offset
+            if cam_side * sp.side <= 0:
+                continue
+            signed = (q @ nrm - sp.offset) * sp.side  # > 0 towards the camera
+            t = q @ d
+            inside = (t >= sp.extent[0] - cfg.door_max_width) & (
+                t <= sp.extent[1] + cfg.door_max_width
+            )
+            dist = np.abs(signed)
+            near = inside & (dist <= cfg.door_spine_distance) & (dist < best)
+            on_spine[near] = k
+            best[near] = dist[near]
+            # Far behind the spine along the ray: seen through a gap in it.
+            far = inside & (signed < -cfg.door_spine_distance) & (on_spine < 0)
+            behind[far] = np.maximum(behind[far], -signed[far])
+
+    def _observe_doors(
+        self,
+        matches: EdgeMatches,
+        q: NDArray[np.float64],
+        on_spine: NDArray[np.intp],
+        behind: NDArray[np.float64],
+    ) -> None:
+        cfg = self.cfg
+        for c in door_candidates(matches, q, on_spine, behind, cfg):
+            if self._image is not None and not (
+                self._reaches_floor(matches, c.i) and self._reaches_floor(matches, c.j)
+            ):
+                continue
+            sp = self._spines[int(on_spine[c.i])]
+            d, _ = self._axis_vectors(sp.axis)
+            t0, t1 = sorted((float(q[c.i] @ d), float(q[c.j] @ d)))
+            centre = 0.5 * (t0 + t1)
+            best: _Door | None = None
+            for door in self._doors:
+                gap = abs(door.centre - centre)
+                near = door.spine is sp and gap <= cfg.door_merge_distance
+                if near and (best is None or gap < abs(best.centre - centre)):
+                    best = door
+            if best is None:
+                best = _Door(sp, t0, t1, 0.0)
+                self._doors.append(best)
+            w = 1.0
+            best.t0 = (best.weight * best.t0 + w * t0) / (best.weight + w)
+            best.t1 = (best.weight * best.t1 + w * t1) / (best.weight + w)
+            best.weight += w
+            best.votes[c.kind] += 1
+            best.n += 1
+
+    def _reaches_floor(self, matches: EdgeMatches, k: int) -> bool:
+        """The vertical edge of match ``k`` continues in the image between the
+        heights ``door_floor_check`` (low to high, above the floor): a door jamb
+        does, a poster's edge stops at the poster (true when the stretch is
+        outside the image: nothing to tell)."""
+        image = self._image
+        assert image is not None
+        cfg = self.cfg
+        cam = self.head.reference
+        k_ = cam.intrinsics
+        z = float(matches.depth[k])
+        lo_h, hi_h = cfg.door_floor_check
+        v0 = int(math.ceil(k_.cy + k_.fy * (cam.mount.z - hi_h) / z))
+        v1 = int(math.floor(k_.cy + k_.fy * (cam.mount.z - lo_h) / z))
+        h, w = image.shape
+        v0, v1 = max(v0, 0), min(v1, h - 1)
+        u = int(round(float(matches.u_ref[k])))
+        if v1 - v0 < 3 or u < 2 or u > w - 3:
+            return True
+        band = image[v0 : v1 + 1, u - 2 : u + 3].astype(np.int16)
+        step = np.abs(np.diff(band, axis=1)).max(axis=1)
+        return bool(np.median(step) >= 0.5 * cfg.door_contrast)
+
+    def _others_from(
+        self, ribbons: NDArray[np.intp], a: NDArray[np.float64], b: NDArray[np.float64]
+    ) -> None:
+        """Merge the view's unexplained tentative walls into the other objects
+        (both end points within ``other_merge_distance``), or add them."""
+        cfg = self.cfg
+        for k in ribbons:
+            pa, pb = a[k], b[k]
+            ends = self._other_ends
+            if ends.shape[0]:
+                near = (np.linalg.norm(ends[:, 0] - pa, axis=1) <= cfg.other_merge_distance) & (
+                    np.linalg.norm(ends[:, 1] - pb, axis=1) <= cfg.other_merge_distance
+                )
+                hit = np.flatnonzero(near)
+            else:
+                hit = np.zeros(0, np.intp)
+            if hit.shape[0]:
+                m = int(hit[0])
+                w = 1.0 / (self._other_n[m] + 1)
+                ends[m, 0] = (1 - w) * ends[m, 0] + w * pa
+                ends[m, 1] = (1 - w) * ends[m, 1] + w * pb
+                self._other_n[m] += 1
+            else:
+                self._other_ends = np.concatenate([ends, np.stack([pa, pb])[None]])
+                self._other_n = np.concatenate([self._other_n, [1]])
+        if self._other_n.shape[0] > cfg.max_others:
+            keep = np.argsort(-self._other_n, kind="stable")[: cfg.max_others]
+            keep.sort()
+            self._other_ends = self._other_ends[keep]
+            self._other_n = self._other_n[keep]
+
+    # ------------------------------------------------------------------ output
+
+    def _message(self) -> WallModel:
+        cfg = self.cfg
+        assert self._pose is not None and self._odom is not None
+        spines = [s for s in self._spines if self._credible(s)]
+        index = {id(s): k for k, s in enumerate(spines)}
+        sd, so, ss, se, sup, side = [], [], [], [], [], []
+        starts: list[NDArray[np.float64]] = []
+        ends: list[NDArray[np.float64]] = []
+        kinds: list[int] = []
+        on: list[int] = []
+        obs: list[int] = []
+        for k, sp in enumerate(spines):
+            # Axis directions lie in [0, pi): offsets and sides need no flip.
+            d, nrm = self._axis_vectors(sp.axis)
+            sd.append(math.atan2(d[1], d[0]) % math.pi)
+            so.append(sp.offset)
+            ss.append(math.sqrt(sp.var))
+            se.append(sp.extent)
+            sup.append(sp.support)
+            side.append(sp.side)
+            base = nrm * sp.offset
+            cut = np.zeros(sp.votes.shape[0], dtype=bool)
+            for door in self._doors:
+                if door.spine is sp and door.n >= cfg.door_min_observations:
+                    k0 = math.floor(door.t0 / cfg.bin_size) - sp.lo
+                    k1 = math.floor(door.t1 / cfg.bin_size) - sp.lo
+                    cut[max(0, k0) : max(0, k1 + 1)] = True
+            voted = (sp.votes >= cfg.min_wall_votes) & ~cut
+            for r0, r1 in _runs(voted):
+                starts.append(base + d * ((sp.lo + r0) * cfg.bin_size))
+                ends.append(base + d * ((sp.lo + r1) * cfg.bin_size))
+                kinds.append(WALL)
+                on.append(k)
+                obs.append(int(sp.votes[r0:r1].max()))
+        for door in self._doors:
+            if door.n < cfg.door_min_observations or id(door.spine) not in index:
+                continue
+            d, nrm = self._axis_vectors(door.spine.axis)
+            base = nrm * door.spine.offset
+            starts.append(base + d * door.t0)
+            ends.append(base + d * door.t1)
+            kinds.append(door.kind)
+            on.append(index[id(door.spine)])
+            obs.append(door.n)
+        for (oa, ob), n_obs in zip(self._other_ends, self._other_n, strict=True):
+            if n_obs < cfg.other_min_observations:
+                continue
+            starts.append(oa.copy())
+            ends.append(ob.copy())
+            kinds.append(OTHER)
+            on.append(-1)
+            obs.append(int(n_obs))
+        correction = self._pose @ self._odom.inverse()
+        return WallModel(
+            t=self._t,
+            pose=self._pose,
+            correction=correction,
+            position_sigma=math.sqrt(max(0.0, 0.5 * float(self._cov[0, 0] + self._cov[1, 1]))),
+            heading_sigma=math.sqrt(max(0.0, float(self._cov[2, 2]))),
+            localised_points=self._localised,
+            main_direction=None if self._direction is None else self._direction % math.pi,
+            spine_direction=np.array(sd, dtype=np.float64),
+            spine_offset=np.array(so, dtype=np.float64),
+            spine_sigma=np.array(ss, dtype=np.float64),
+            spine_extent=np.array(se, dtype=np.float64).reshape(-1, 2),
+            spine_support=np.array(sup, dtype=np.float64),
+            spine_side=np.array(side, dtype=np.int8),
+            segment_start=np.array(starts, dtype=np.float64).reshape(-1, 2),
+            segment_end=np.array(ends, dtype=np.float64).reshape(-1, 2),
+            segment_kind=np.array(kinds, dtype=np.int8),
+            segment_spine=np.array(on, dtype=np.intp),
+            segment_observations=np.array(obs, dtype=np.int32),
+            view_walls=self._view_walls.copy(),
+        )
+
+
+def _runs(mask: NDArray[np.bool_]) -> list[tuple[int, int]]:
+    """(start, end) index pairs of the runs of True in ``mask`` (end exclusive)."""
+    if mask.shape[0] == 0:
+        return []
+    m = np.concatenate([[False], mask, [False]]).astype(np.int8)
+    d = np.diff(m)
+    starts = np.flatnonzero(d == 1)
+    ends = np.flatnonzero(d == -1)
+    return list(zip(starts.tolist(), ends.tolist(), strict=True))
+
+
+def _check_config(cfg: WallModelConfig) -> None:
+    if cfg.door_min_width >= cfg.door_max_width:
+        raise ValueError(
+            "WallMapper: mapping.walls.door_min_width must be below door_max_width, got "
+            f"{cfg.door_min_width} >= {cfg.door_max_width}"
+        )
+    if cfg.min_ribbon >= cfg.max_ribbon:
+        raise ValueError(
+            "WallMapper: mapping.walls.min_ribbon must be below max_ribbon, got "
+            f"{cfg.min_ribbon} >= {cfg.max_ribbon}"
+        )
+    if cfg.open_similarity > cfg.wall_similarity:
+        raise ValueError(
+            "WallMapper: mapping.walls.open_similarity must not exceed wall_similarity, got "
+            f"{cfg.open_similarity} > {cfg.wall_similarity}"
+        )

@@ -1,0 +1,819 @@
+"""Exploration planner: Mobi's strategy plus frontiers (Triendl and Kriegman 1987).
+
+Mobi's strategy: generate enough free space to allow motion, move into the
+middle of free space and look towards the middle of the free space ahead;
+smaller steps near obstacles; a random choice when free space bifurcates;
+rotate in place when there is no free space or nothing to look at (as Mobi
+did in front of a blank wall); never a move that leaves free space. What
+Mobi lacked, added here: prefer directions that lead to unexplored parts of
+the building, and stop when nothing new is reachable.
+
+Each plan (:meth:`ExplorePlanner.update` in mode ``plan``):
+
+1. Clearance: the merged free space (minus cells an obstacle grid marks
+   occupied and places the robot bumped into) gives each cell its distance to
+   the nearest non-free cell; the robot's centre may go where that distance
+   reaches its radius plus ``margin``.
+2. Frontiers: cells seen free next to cells neither seen nor solid (the edge
+   of what the views covered: the ends of the field of view, gaps between
+   ribbons that look different in both images). Clusters shorter than
+   ``min_frontier`` are ignored, as are frontiers already looked at.
+3. Shortest paths from the robot (Dijkstra on a ``plan_resolution`` grid)
+   cost distance times a penalty for low clearance, so paths keep to the
+   middle of free space. A frontier cluster's target is its cheapest cell
+   from which the cluster lies between ``min_look_distance`` and
+   ``look_distance``; its utility is its length over the time to get there
+   (driving at the speed limit, turning at the turn-rate limit, turns
+   weighted by ``turn_cost_factor``: rotation is slow). Among targets within
+   ``choice_tolerance`` of the best, when they lie in directions more than
+   ``bifurcation_deg`` apart (free space that bifurcates), one branch is
+   picked at random (seeded).
+4. The move: the farthest point of the path within the step length
+   (``step_gain`` times the clearance at the robot, between ``min_step`` and
+   ``max_step``: smaller steps near obstacles) that the swept footprint
+   reaches inside free space, checked before the move and again on every
+   new free space during it (stop and replan when it fails).
+
+At the target the robot turns until the frontier lies well inside its field
+of view (``look_inside_deg``). A viewpoint is not used twice; a frontier
+looked at from two viewpoints and still there (the camera cannot resolve it)
+is given up. With no reachable frontier the robot rotates on the spot
+(``scan_step_deg`` at a time, replanning in between); after a full turn
+without one it stops: the task is done.
+A bump stops the robot; the spot is remembered as an obstacle and the robot
+backs off before it replans.
+
+Poses and grids are in the model frame of the free space (the corrected
+odometry frame of the wall model); angles in radians, lengths in metres.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Protocol
+
+import cv2
+import numpy as np
+from numpy.typing import NDArray
+
+from robot.core.config import ExploreConfig, LimitsConfig
+from robot.core.geometry import SE2, wrap_angle
+from robot.core.messages import VelocityCommand
+from robot.mapping.free_space import FreeSpace
+from robot.planning import raster
+
+
+class OccupiedCells(Protocol):
+    """An obstacle grid the planner must respect (e.g. the occupancy grid).
+
+    ``occupied[i, j]`` is the cell whose lower-left corner is at ``origin +
+    (j, i) * resolution`` in the grid's own axis-aligned frame. A grid kept in
+    another frame than the planner's (the raw odometry) may carry
+    ``to_frame``: an SE2 from its frame to the planner's (see
+    :class:`FramedGrid`); without it the frames are the same.
+    """
+
+    @property
+    def occupied(self) -> NDArray[np.bool_]: ...
+
+    @property
+    def origin(self) -> tuple[float, float]: ...
+
+    @property
+    def resolution(self) -> float: ...
+
+
+@dataclass(frozen=True)
+class FramedGrid:
+    """An obstacle grid in another frame, with the transform into the planner's."""
+
+    occupied: NDArray[np.bool_]
+    """(H, W) occupied cells, row i along +y of the grid's frame."""
+    origin: tuple[float, float]
+    """Lower-left corner of cell (0, 0) in the grid's frame, m."""
+    resolution: float
+    """Cell size, m."""
+    to_frame: SE2
+    """Grid frame -> planner frame (e.g. the wall model's correction for a grid
+    kept in the odometry frame)."""
+
+
+@dataclass(frozen=True)
+class ExploreStep:
+    """The planner's output for one tick."""
+
+    command: VelocityCommand
+    """Requested body velocity."""
+    mode: str
+    """'settle', 'scan', 'plan', 'turn', 'move', 'look', 'backoff' or 'done'."""
+    status: str
+    """One line for the status panel."""
+    done: bool
+    """Nothing new is reachable: exploration has finished."""
+    goal: NDArray[np.float64] | None
+    """Current target (2,), model frame, m (None when there is none)."""
+    waypoint: NDArray[np.float64] | None
+    """End of the current move (2,), model frame, m."""
+    path: NDArray[np.float64]
+    """Planned path to the goal (K, 2), model frame, m."""
+    frontiers: NDArray[np.float64]
+    """Centres of the frontier clusters of the last plan (F, 2), model frame, m."""
+
+
+@dataclass(frozen=True)
+class _Plan:
+    goal: NDArray[np.float64]
+    waypoint: NDArray[np.float64]
+    path: NDArray[np.float64]
+    look: NDArray[np.float64]
+    """Point to look at from the goal."""
+
+
+@dataclass
+class _State:
+    mode: str = "settle"
+    t0: float | None = None
+    rotated: float = 0.0
+    """Rotation done in the current scan, rad."""
+    scan_goal: float = 0.0
+    """Rotation the current scan does, rad."""
+    idle_rotation: float = 0.0
+    """Rotation done since the last plan that found a target, rad."""
+    last_theta: float | None = None
+    target_heading: float = 0.0
+    plan: _Plan | None = None
+    goal_since: float = 0.0
+    move_since: float = 0.0
+    checked_t: float = -math.inf
+    backoff_from: NDArray[np.float64] | None = None
+    bumps: list[NDArray[np.float64]] = field(default_factory=list)
+    given_up: list[tuple[NDArray[np.float64], float]] = field(default_factory=list)
+    looked: list[NDArray[np.float64]] = field(default_factory=list)
+    """Frontier points looked at."""
+    viewpoints: list[NDArray[np.float64]] = field(default_factory=list)
+    """Goals the robot looked from (not used again)."""
+    frontiers: NDArray[np.float64] = field(default_factory=lambda: np.zeros((0, 2)))
+    status: str = ""
+    bumped: bool = False
+    blocked: int = 0
+    """Moves towards the current goal stopped by the free-space check."""
+
+
+class ExplorePlanner:
+    """Explores the building (stateful stage; see the module docstring).
+
+    ``update(t, pose, free, obstacles, bumped, ready)`` once per control
+    tick: ``pose`` is the robot's pose in the free space's frame, ``free``
+    the newest merged free space (None before the first), ``obstacles``
+    further grids to respect, ``bumped`` the bumper state and ``ready``
+    whether the wall model has fixed its reference (the robot waits for it
+    at the start, at most ``settle_timeout``).
+    """
+
+    def __init__(
+        self,
+        cfg: ExploreConfig,
+        limits: LimitsConfig,
+        body_radius: float,
+        rng: np.random.Generator,
+    ) -> None:
+        if not body_radius > 0:
+            raise ValueError(f"ExplorePlanner: body_radius must be > 0, got {body_radius}")
+        if cfg.min_step > cfg.max_step:
+            raise ValueError(
+                "ExplorePlanner: planning.explore.min_step must not exceed max_step, got "
+                f"{cfg.min_step} > {cfg.max_step}"
+            )
+        if cfg.min_look_distance >= cfg.look_distance:
+            raise ValueError(
+                "ExplorePlanner: planning.explore.min_look_distance must be below "
+                f"look_distance, got {cfg.min_look_distance} >= {cfg.look_distance}"
+            )
+        self.cfg = cfg
+        self.radius = float(body_radius)
+        self.v_max = float(limits.max_speed)
+        self.w_max = math.radians(limits.max_turn_rate_deg)
+        self.a_max = float(limits.max_accel)
+        self._rng = rng
+        self._state = _State()
+
+    def reset(self) -> None:
+        """Start over (a new exploration)."""
+        self._state = _State()
+
+    # ------------------------------------------------------------------ public
+
+    def update(
+        self,
+        t: float,
+        pose: SE2 | None,
+        free: FreeSpace | None,
+        obstacles: Sequence[OccupiedCells] = (),
+        bumped: bool = False,
+        ready: bool = True,
+        closed: NDArray[np.float64] | None = None,
+    ) -> ExploreStep:
+        """The velocity to request now, and what the planner is doing.
+
+        ``closed`` (K, 2, 2): segments known to be solid (the wall model's
+        walls and closed doors); no frontier lies across them.
+        """
+        if not math.isfinite(t):
+            raise ValueError(f"ExplorePlanner.update: time must be finite, got {t}")
+        st = self._state
+        self._closed = np.zeros((0, 2, 2)) if closed is None else np.asarray(closed, float)
+        self._plans = 0
+        if st.t0 is None:
+            st.t0 = t
+        if pose is None or free is None:
+            return self._step(VelocityCommand.stop(), "waiting for the first free space")
+        self._track_rotation(pose)
+        if bumped and not st.bumped and st.mode != "done":
+            self._on_bump(pose)
+        st.bumped = bumped
+        mode = st.mode
+        if mode == "done":
+            return self._step(VelocityCommand.stop(), st.status or "exploration done", done=True)
+        if mode == "settle":
+            waited = t - st.t0
+            if waited < self.cfg.settle_time or (not ready and waited < self.cfg.settle_timeout):
+                return self._step(VelocityCommand.stop(), "waiting for the wall model")
+            self._start_scan(math.radians(self.cfg.initial_scan_deg), "looking around")
+        if st.mode == "backoff":
+            return self._backoff(pose, free)
+        if st.mode == "scan":
+            return self._scan(t, pose, free, obstacles)
+        if st.mode == "plan":
+            return self._replan(t, pose, free, obstacles)
+        if st.mode in ("turn", "look"):
+            return self._turn(t, pose, free, obstacles)
+        return self._move(t, pose, free, obstacles)
+
+    # ------------------------------------------------------------------ modes
+
+    def _step(self, cmd: VelocityCommand, status: str, done: bool = False) -> ExploreStep:
+        st = self._state
+        plan = st.plan
+        return ExploreStep(
+            command=cmd,
+            mode=st.mode,
+            status=status,
+            done=done,
+            goal=None if plan is None else plan.goal,
+            waypoint=None if plan is None else plan.waypoint,
+            path=np.zeros((0, 2)) if plan is None else plan.path,
+            frontiers=st.frontiers,
+        )
+
+    def _track_rotation(self, pose: SE2) -> None:
+        st = self._state
+        if st.last_theta is not None:
+            d = abs(wrap_angle(pose.theta - st.last_theta))
+            st.rotated += d
+            st.idle_rotation += d
+        st.last_theta = pose.theta
+
+    def _start_scan(self, angle: float, status: str) -> None:
+        st = self._state
+        if status == "looking around":
+            st.idle_rotation = -angle  # the first look around does not count as idle
+        st.mode = "scan"
+        st.rotated = 0.0
+        st.scan_goal = angle
+        st.status = status
+
+    def _rotate(self, error: float) -> VelocityCommand:
+        w = max(-self.w_max, min(self.w_max, self.cfg.turn_gain * error))
+        if abs(w) < self.cfg.min_turn_rate_frac * self.w_max:
+            w = math.copysign(self.cfg.min_turn_rate_frac * self.w_max, error)
+        return VelocityCommand(0.0, w)
+
+    def _scan(
+        self, t: float, pose: SE2, free: FreeSpace, obstacles: Sequence[OccupiedCells]
+    ) -> ExploreStep:
+        st = self._state
+        if st.rotated >= st.scan_goal:
+            st.mode = "plan"
+            return self._replan(t, pose, free, obstacles)
+        return self._step(VelocityCommand(0.0, self.w_max), st.status)
+
+    def _replan(
+        self,
+        t: float,
+        pose: SE2,
+        free: FreeSpace,
+        obstacles: Sequence[OccupiedCells],
+        chain: bool = True,
+    ) -> ExploreStep:
+        st = self._state
+        cfg = self.cfg
+        self._plans += 1
+        if self._plans > 2:
+            # Planned twice this tick already (an arrival right at the start of
+            # a move): wait for the next tick.
+            return self._step(VelocityCommand.stop(), st.status)
+        plan, reason = self._plan(pose, free, obstacles)
+        for _ in range(self.cfg.max_retries):
+            if reason != "blocked":
+                break
+            plan, reason = self._plan(pose, free, obstacles)
+        if reason == "blocked":
+            reason = "the next step would leave free space"
+            st.idle_rotation = 0.0  # there is somewhere to go: not done
+        if plan is None:
+            st.plan = None
+            if st.idle_rotation >= 2.0 * math.pi - 1e-6:
+                st.mode = "done"
+                st.status = f"exploration done: {reason} after a full turn"
+                return self._step(VelocityCommand.stop(), st.status, done=True)
+            self._start_scan(math.radians(cfg.scan_step_deg), f"rotating: {reason}")
+            return self._step(VelocityCommand(0.0, self.w_max), st.status)
+        st.idle_rotation = 0.0
+        if st.plan is None or np.linalg.norm(st.plan.goal - plan.goal) > cfg.look_distance:
+            st.goal_since = t
+        if st.blocked >= cfg.max_retries:
+            # Stopped again and again on the way: look for another target.
+            st.given_up.append((plan.look, cfg.visited_radius))
+            st.blocked = 0
+        st.plan = plan
+        st.move_since = t
+        st.checked_t = free.t
+        heading = math.atan2(plan.waypoint[1] - pose.y, plan.waypoint[0] - pose.x)
+        if np.linalg.norm(plan.waypoint - pose.translation) < cfg.arrive_distance:
+            return self._arrive(t, pose, free, obstacles)
+        if abs(wrap_angle(heading - pose.theta)) > math.radians(cfg.drive_heading_deg):
+            st.mode = "turn"
+            st.target_heading = heading
+            st.status = "turning towards the free space ahead"
+            return self._turn(t, pose, free, obstacles)
+        st.mode = "move"
+        st.status = "moving into the middle of free space"
+        return self._move(t, pose, free, obstacles, chain=chain)
+
+    def _turn(
+        self, t: float, pose: SE2, free: FreeSpace, obstacles: Sequence[OccupiedCells]
+    ) -> ExploreStep:
+        st = self._state
+        err = wrap_angle(st.target_heading - pose.theta)
+        if abs(err) <= math.radians(self.cfg.heading_tolerance_deg):
+            if st.mode == "look":
+                self._looked()
+                st.mode = "plan"
+                return self._replan(t, pose, free, obstacles)
+            st.mode = "move"
+            st.move_since = t
+            return self._move(t, pose, free, obstacles)
+        return self._step(self._rotate(err), st.status)
+
+    def _move(
+        self,
+        t: float,
+        pose: SE2,
+        free: FreeSpace,
+        obstacles: Sequence[OccupiedCells],
+        chain: bool = True,
+    ) -> ExploreStep:
+        st = self._state
+        cfg = self.cfg
+        plan = st.plan
+        if plan is None:
+            st.mode = "plan"
+            return self._replan(t, pose, free, obstacles)
+        here = pose.translation
+        to_wp = plan.waypoint - here
+        dist = float(np.linalg.norm(to_wp))
+        if dist < cfg.arrive_distance:
+            return self._arrive(t, pose, free, obstacles)
+        if t - st.goal_since > cfg.give_up_time:
+            st.given_up.append((plan.look, cfg.look_distance))
+            st.plan = None
+            st.mode = "plan"
+            return self._step(VelocityCommand.stop(), "giving up on an unreachable target")
+        if dist < cfg.lookahead and not np.array_equal(plan.waypoint, plan.goal) and chain:
+            # Plan the next move before this one ends (no stop in between).
+            st.mode = "plan"
+            return self._replan(t, pose, free, obstacles, chain=False)
+        # Check the rest of the move on every new free space.
+        heading = math.atan2(to_wp[1], to_wp[0])
+        err = wrap_angle(heading - pose.theta)
+        if free.t != st.checked_t:
+            st.checked_t = free.t
+            if not self._move_clear(pose, free, obstacles, plan.waypoint):
+                st.mode = "plan"
+                st.plan = None
+                st.blocked += 1
+                return self._step(
+                    VelocityCommand.stop(), "stopped: the move would leave free space"
+                )
+            # Turning while driving bows the path out by about a quarter of
+            # the distance times the heading error: turn on the spot first
+            # when that would leave free space.
+            bow = 0.25 * dist * abs(err)
+            if bow > 0.01 and not self._move_clear(pose, free, obstacles, plan.waypoint, bow):
+                st.mode = "turn"
+                st.target_heading = heading
+                return self._step(VelocityCommand.stop(), "turning towards the free space ahead")
+        if abs(err) > math.radians(cfg.drive_heading_deg):
+            st.mode = "turn"
+            st.target_heading = heading
+            return self._step(VelocityCommand.stop(), "turning towards the free space ahead")
+        v = min(self.v_max, 0.9 * math.sqrt(2.0 * self.a_max * dist))
+        v *= max(0.0, math.cos(min(0.5 * math.pi, 2.0 * abs(err))))
+        w = max(-self.w_max, min(self.w_max, cfg.turn_gain * err))
+        return self._step(VelocityCommand(v, w), st.status)
+
+    def _arrive(
+        self, t: float, pose: SE2, free: FreeSpace, obstacles: Sequence[OccupiedCells]
+    ) -> ExploreStep:
+        st = self._state
+        plan = st.plan
+        assert plan is not None
+        if np.linalg.norm(plan.goal - pose.translation) <= self.cfg.lookahead:
+            # Turn only until the frontier is well inside the field of view.
+            look = math.atan2(plan.look[1] - pose.y, plan.look[0] - pose.x)
+            err = wrap_angle(look - pose.theta)
+            inside = math.radians(self.cfg.look_inside_deg)
+            if abs(err) <= inside:
+                self._looked()
+                st.mode = "plan"
+                return self._replan(t, pose, free, obstacles)
+            st.mode = "look"
+            st.target_heading = look - math.copysign(inside, err)
+            st.status = "looking towards the unexplored space"
+            return self._turn(t, pose, free, obstacles)
+        st.mode = "plan"
+        return self._replan(t, pose, free, obstacles)
+
+    def _looked(self) -> None:
+        """The frontier at the goal has been looked at. The viewpoint is not used
+        again; a frontier looked at twice (from two viewpoints) is given up."""
+        st = self._state
+        cfg = self.cfg
+        if st.plan is not None:
+            look = st.plan.look
+            st.viewpoints.append(st.plan.goal.copy())
+            again = [p for p in st.looked if np.linalg.norm(p - look) <= cfg.visited_radius]
+            if again:
+                st.given_up.append((look, cfg.visited_radius))
+            st.looked.append(look.copy())
+        st.plan = None
+
+    def _on_bump(self, pose: SE2) -> None:
+        st = self._state
+        ahead = np.array([math.cos(pose.theta), math.sin(pose.theta)])
+        st.bumps.append(pose.translation + ahead * (self.radius + 0.5 * self.cfg.bump_radius))
+        st.plan = None
+        st.mode = "backoff"
+        st.backoff_from = pose.translation.copy()
+        st.status = "bumped: backing off"
+
+    def _backoff(self, pose: SE2, free: FreeSpace) -> ExploreStep:
+        st = self._state
+        assert st.backoff_from is not None
+        if np.linalg.norm(pose.translation - st.backoff_from) >= self.cfg.backoff_distance:
+            st.mode = "plan"
+            return self._step(VelocityCommand.stop(), "backed off")
+        back = np.array([math.cos(pose.theta), math.sin(pose.theta)]) * -0.1
+        behind = pose.translation + back
+        grid = self._local_clearance(free, pose.translation, ())
+        origin, res = self._window
+        if raster.values_at(grid, origin, res, behind[None])[0] < self.radius:
+            st.mode = "plan"
+            return self._step(VelocityCommand.stop(), "cannot back off: replanning")
+        return self._step(VelocityCommand(-self.cfg.backoff_speed, 0.0), st.status)
+
+    # ------------------------------------------------------------------ checks
+
+    def _required(self, s: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Clearance needed at distance ``s`` along a move: the body radius at
+        its start (the robot is there), the radius plus the margin after
+        ``margin_ramp``."""
+        cfg = self.cfg
+        ramp = np.clip(s / max(cfg.margin_ramp, 1e-9), 0.0, 1.0)
+        return self.radius + cfg.margin * ramp
+
+    def _blocked(
+        self,
+        free: FreeSpace,
+        obstacles: Sequence[OccupiedCells],
+        i0: int,
+        i1: int,
+        j0: int,
+        j1: int,
+    ) -> NDArray[np.bool_]:
+        """Cells of the window [i0:i1, j0:j1] of ``free``'s raster that the
+        obstacle grids or the remembered bumps block."""
+        st = self._state
+        res = free.resolution
+        out = np.zeros((i1 - i0, j1 - j0), dtype=bool)
+        ox = free.origin[0] + j0 * res
+        oy = free.origin[1] + i0 * res
+        for grid in obstacles:
+            occ = np.asarray(grid.occupied, dtype=bool)
+            if not np.any(occ):
+                continue
+            gi, gj = np.nonzero(occ)
+            g_res = float(grid.resolution)
+            gx = grid.origin[0] + (gj + 0.5) * g_res
+            gy = grid.origin[1] + (gi + 0.5) * g_res
+            to_frame = getattr(grid, "to_frame", None)
+            if isinstance(to_frame, SE2):
+                moved = to_frame.apply(np.stack([gx, gy], axis=-1))
+                gx, gy = moved[:, 0], moved[:, 1]
+            half = max(1, int(math.ceil(0.5 * g_res / res)))
+            cj = np.floor((gx - ox) / res).astype(np.int64)
+            ci = np.floor((gy - oy) / res).astype(np.int64)
+            for di in range(-half + 1, half):
+                for dj in range(-half + 1, half):
+                    ii, jj = ci + di, cj + dj
+                    ok = (ii >= 0) & (ii < out.shape[0]) & (jj >= 0) & (jj < out.shape[1])
+                    out[ii[ok], jj[ok]] = True
+        r = self.cfg.bump_radius / res
+        for b in st.bumps:
+            c = ((b[0] - ox) / res - 0.5, (b[1] - oy) / res - 0.5)
+            cv2.circle(
+                out.view(np.uint8), (int(round(c[0])), int(round(c[1]))), int(math.ceil(r)), 1, -1
+            )
+        return out
+
+    def _local_clearance(
+        self,
+        free: FreeSpace,
+        centre_or_lo: NDArray[np.float64],
+        obstacles: Sequence[OccupiedCells],
+        hi: NDArray[np.float64] | None = None,
+    ) -> NDArray[np.float32]:
+        """Clearance over a window around a point (or a box); sets ``self._window``
+        to (origin, resolution) of the returned grid."""
+        res = free.resolution
+        pad = self.radius + self.cfg.margin + 3 * res
+        lo = centre_or_lo - pad
+        hi_ = (centre_or_lo if hi is None else hi) + pad
+        h, w = free.shape
+        j0 = max(0, int(math.floor((lo[0] - free.origin[0]) / res)))
+        i0 = max(0, int(math.floor((lo[1] - free.origin[1]) / res)))
+        j1 = min(w, int(math.ceil((hi_[0] - free.origin[0]) / res)) + 1)
+        i1 = min(h, int(math.ceil((hi_[1] - free.origin[1]) / res)) + 1)
+        origin = (free.origin[0] + j0 * res, free.origin[1] + i0 * res)
+        self._window = (origin, res)
+        if j1 <= j0 or i1 <= i0:
+            return np.zeros((1, 1), np.float32)
+        usable = free.free[i0:i1, j0:j1] & ~self._blocked(free, obstacles, i0, i1, j0, j1)
+        return raster.clearance(usable, res)
+
+    def _move_clear(
+        self,
+        pose: SE2,
+        free: FreeSpace,
+        obstacles: Sequence[OccupiedCells],
+        waypoint: NDArray[np.float64],
+        extra: float = 0.0,
+    ) -> bool:
+        """The swept footprint from here to ``waypoint``, ``extra`` wider, stays
+        in free space (the speed profile stops the robot at the waypoint)."""
+        here = pose.translation
+        lo = np.minimum(here, waypoint) - extra
+        hi = np.maximum(here, waypoint) + extra
+        clear = self._local_clearance(free, lo, obstacles, hi)
+        origin, res = self._window
+
+        def required(s: NDArray[np.float64]) -> NDArray[np.float64]:
+            return self._required(s) + extra
+
+        return raster.swept_clear(clear, origin, res, here, waypoint, required)
+
+    # ------------------------------------------------------------------ planning
+
+    def _plan(
+        self, pose: SE2, free: FreeSpace, obstacles: Sequence[OccupiedCells]
+    ) -> tuple[_Plan | None, str]:
+        """The next move towards the best frontier, or (None, why not)."""
+        cfg = self.cfg
+        st = self._state
+        res = free.resolution
+        k = max(1, int(round(cfg.plan_resolution / res)))
+        pres = k * res
+        h, w = free.shape
+        usable = free.free & ~self._blocked(free, obstacles, 0, h, 0, w)
+        clear = raster.clearance(usable, res)
+        need = self.radius + cfg.margin
+        ok_p = raster.pool(clear >= need, k, "max")
+        clear_p = raster.pool(clear, k, "max").astype(np.float64)
+        here = pose.translation
+        ri = int(math.floor((here[1] - free.origin[1]) / pres))
+        rj = int(math.floor((here[0] - free.origin[0]) / pres))
+        hp, wp = ok_p.shape
+        if not (0 <= ri < hp and 0 <= rj < wp):
+            return None, "outside the free space"
+        start = self._start_cell(ok_p, (ri, rj), free, clear, pose, pres)
+        if start is None:
+            return None, "no free space to move into"
+
+        # Frontiers at the planning resolution.
+        seen_p = raster.pool(free.seen, k, "max")
+        obst_p = raster.pool(free.obstacle, k, "max")
+        if self._closed.shape[0]:
+            wall = np.zeros(obst_p.shape, np.uint8)
+            ends = (self._closed - np.array(free.origin)) / pres - 0.5
+            for a, b in np.round(ends * 16).astype(np.int64):
+                cv2.line(wall, (int(a[0]), int(a[1])), (int(b[0]), int(b[1])), 1, 3, cv2.LINE_8, 4)
+            obst_p = obst_p | (wall > 0)
+        unknown = (~seen_p & ~obst_p).astype(np.uint8)
+        unknown = np.pad(unknown, 1, constant_values=1)
+        core = cv2.erode(unknown, np.ones((3, 3), np.uint8))
+        near = cv2.dilate(core, np.ones((5, 5), np.uint8))[1:-1, 1:-1].astype(bool)
+        frontier = seen_p & near & ~obst_p
+        # How much unknown lies around each cell (the value of a frontier cell).
+        g = 2 * int(math.ceil(cfg.gain_radius / pres)) + 1
+        density = cv2.blur(unknown[1:-1, 1:-1].astype(np.float32), (g, g))
+        if st.given_up:
+            mask = np.zeros(frontier.shape, np.uint8)
+            for centre, radius in st.given_up:
+                cx = (centre[0] - free.origin[0]) / pres - 0.5
+                cy = (centre[1] - free.origin[1]) / pres - 0.5
+                cv2.circle(mask, (round(cx), round(cy)), math.ceil(radius / pres), 1, -1)
+            frontier &= mask == 0
+        n_lab, labels, stats, centroids = cv2.connectedComponentsWithStats(
+            frontier.astype(np.uint8), connectivity=8
+        )
+        gain = np.bincount(labels[frontier], weights=density[frontier], minlength=n_lab) * pres
+        big = np.zeros(n_lab, dtype=bool)
+        big[1:] = gain[1:] >= cfg.min_frontier
+        st.frontiers = np.stack(
+            [
+                free.origin[0] + (centroids[big, 0] + 0.5) * pres,
+                free.origin[1] + (centroids[big, 1] + 0.5) * pres,
+            ],
+            axis=-1,
+        ).reshape(-1, 2)
+        if not np.any(big):
+            return None, "no frontier left"
+        frontier &= big[labels]
+        # Distance from every cell to the nearest frontier cell, and its cluster.
+        src = np.where(frontier, 0, 1).astype(np.uint8)
+        dist_f, nearest = cv2.distanceTransformWithLabels(
+            src, cv2.DIST_L2, cv2.DIST_MASK_5, labelType=cv2.DIST_LABEL_PIXEL
+        )
+        fi, fj = np.nonzero(frontier)
+        # DIST_LABEL_PIXEL numbers the zero pixels in raster order from 1.
+        pixel_cluster = np.zeros(fi.shape[0] + 1, dtype=np.int64)
+        pixel_cluster[1:] = labels[fi, fj]
+        cluster_of = pixel_cluster[np.clip(nearest, 0, fi.shape[0])]
+        dist_f = dist_f * pres
+
+        cost = 1.0 + cfg.clearance_weight * np.clip(
+            (cfg.preferred_clearance - clear_p) / cfg.preferred_clearance, 0.0, 1.0
+        )
+        geo, pred = raster.geodesic(ok_p, cost, start, pres)
+        cand = np.isfinite(geo) & (dist_f >= cfg.min_look_distance) & (dist_f <= cfg.look_distance)
+        if st.viewpoints:
+            used = np.zeros(cand.shape, np.uint8)
+            for v in st.viewpoints:
+                cx_ = (v[0] - free.origin[0]) / pres - 0.5
+                cy_ = (v[1] - free.origin[1]) / pres - 0.5
+                cv2.circle(
+                    used, (round(cx_), round(cy_)), math.ceil(cfg.visited_radius / pres), 1, -1
+                )
+            cand &= used == 0
+        ci, cj = np.nonzero(cand)
+        if ci.shape[0] == 0:
+            return None, "no frontier reachable"
+        lab = cluster_of[ci, cj]
+        # Time to get to each candidate and look: turn towards it, drive the
+        # path, turn towards the frontier (rotation is slow, and a look aside
+        # is usually followed by a turn back: turn_cost_factor).
+        gx = free.origin[0] + (cj + 0.5) * pres
+        gy = free.origin[1] + (ci + 0.5) * pres
+        first_dir = np.arctan2(gy - here[1], gx - here[0])
+        far = np.hypot(gx - here[0], gy - here[1]) > cfg.min_step
+        arrive_dir = np.where(far, first_dir, pose.theta)
+        cx = free.origin[0] + (centroids[lab, 0] + 0.5) * pres
+        cy = free.origin[1] + (centroids[lab, 1] + 0.5) * pres
+        look_dir = np.arctan2(cy - gy, cx - gx)
+        turn = np.where(far, np.abs(wrap_angle(first_dir - pose.theta)), 0.0)
+        turn = turn + np.abs(wrap_angle(look_dir - arrive_dir))
+        time = geo[ci, cj] / self.v_max + cfg.turn_cost_factor * turn / self.w_max
+        # The quickest candidate of each frontier cluster.
+        order = np.lexsort((time, lab))
+        ci, cj, lab = ci[order], cj[order], lab[order]
+        gx, gy, first_dir, time = gx[order], gy[order], first_dir[order], time[order]
+        first = np.concatenate([[True], lab[1:] != lab[:-1]])
+        ci, cj, lab = ci[first], cj[first], lab[first]
+        gx, gy, first_dir, time = gx[first], gy[first], first_dir[first], time[first]
+        length = np.minimum(gain[lab], cfg.max_frontier_gain)
+        utility = length / (time + cfg.time_offset)
+        choice = self._choose(utility, first_dir, gx, gy)
+        goal_cell = (int(ci[choice]), int(cj[choice]))
+        cells = raster.trace(pred, goal_cell)
+        # Each planning cell stands for its sub-cell of most clearance.
+        best_r, best_c = raster.pool_argmax(clear, k)
+        sub_r = best_r[cells[:, 0], cells[:, 1]]
+        sub_c = best_c[cells[:, 0], cells[:, 1]]
+        path = np.stack(
+            [free.origin[0] + (sub_c + 0.5) * res, free.origin[1] + (sub_r + 0.5) * res], axis=-1
+        )
+        if start != (ri, rj):
+            path = np.concatenate([here[None], path])
+        else:
+            path[0] = here
+        goal = path[-1].copy()
+        members = labels == lab[choice]
+        mi, mj = np.nonzero(members)
+        mx = free.origin[0] + (mj + 0.5) * pres
+        my = free.origin[1] + (mi + 0.5) * pres
+        dd = np.hypot(mx - goal[0], my - goal[1])
+        close = dd <= float(dd.min()) + cfg.look_distance
+        look = np.array([float(mx[close].mean()), float(my[close].mean())])
+        waypoint = self._waypoint(path, free, clear, pose)
+        if waypoint is None:
+            # Not this target (the path is too tight for a straight move).
+            st.given_up.append((look, cfg.visited_radius))
+            return None, "blocked"
+        return _Plan(goal, waypoint, path, look), ""
+
+    def _choose(
+        self,
+        utility: NDArray[np.float64],
+        direction: NDArray[np.float64],
+        gx: NDArray[np.float64],
+        gy: NDArray[np.float64],
+    ) -> int:
+        """The target to go for: the best; when the free space bifurcates
+        (targets nearly as good lie in directions ``bifurcation_deg`` apart),
+        a seeded random choice between the branches; the current goal while it
+        stays among the good ones (no dithering)."""
+        cfg = self.cfg
+        st = self._state
+        best = int(np.argmax(utility))
+        good = np.flatnonzero(utility >= (1.0 - cfg.choice_tolerance) * utility[best])
+        if st.plan is not None:
+            d = np.hypot(gx[good] - st.plan.goal[0], gy[good] - st.plan.goal[1])
+            if d.shape[0] and float(d.min()) <= cfg.look_distance:
+                return int(good[int(np.argmin(d))])
+        # One representative (the best) per branch of directions.
+        branches: list[int] = []
+        for m in good[np.argsort(-utility[good], kind="stable")]:
+            apart = all(
+                abs(wrap_angle(direction[m] - direction[b])) > math.radians(cfg.bifurcation_deg)
+                for b in branches
+            )
+            if apart:
+                branches.append(int(m))
+        if len(branches) == 1:
+            return branches[0]
+        return branches[int(self._rng.integers(len(branches)))]
+
+    def _start_cell(
+        self,
+        ok_p: NDArray[np.bool_],
+        cell: tuple[int, int],
+        free: FreeSpace,
+        clear: NDArray[np.float32],
+        pose: SE2,
+        pres: float,
+    ) -> tuple[int, int] | None:
+        """The planning cell to start from: the robot's, or the nearest
+        passable one the robot can reach straight inside free space."""
+        if ok_p[cell]:
+            return cell
+        r = int(math.ceil(self.cfg.margin_ramp / pres)) + 1
+        i0, j0 = max(0, cell[0] - r), max(0, cell[1] - r)
+        sub = ok_p[i0 : cell[0] + r + 1, j0 : cell[1] + r + 1]
+        ii, jj = np.nonzero(sub)
+        if ii.shape[0] == 0:
+            return None
+        ii, jj = ii + i0, jj + j0
+        centres = np.stack(
+            [free.origin[0] + (jj + 0.5) * pres, free.origin[1] + (ii + 0.5) * pres], axis=-1
+        )
+        d = np.linalg.norm(centres - pose.translation, axis=1)
+        for m in np.argsort(d, kind="stable"):
+            if raster.swept_clear(
+                clear, free.origin, free.resolution, pose.translation, centres[m], self._required
+            ):
+                return int(ii[m]), int(jj[m])
+        return None
+
+    def _waypoint(
+        self, path: NDArray[np.float64], free: FreeSpace, clear: NDArray[np.float32], pose: SE2
+    ) -> NDArray[np.float64] | None:
+        """The farthest path point within the step length that the swept
+        footprint reaches inside free space."""
+        cfg = self.cfg
+        here = pose.translation
+        c_here = float(raster.values_at(clear, free.origin, free.resolution, here[None])[0])
+        step = min(cfg.max_step, max(cfg.min_step, cfg.step_gain * c_here))
+        seg = np.linalg.norm(np.diff(path, axis=0), axis=1)
+        along = np.concatenate([[0.0], np.cumsum(seg)])
+        within = np.flatnonzero((along <= step + 1e-9) & (along > 0.0))
+        if within.shape[0] == 0:
+            within = np.array([min(1, path.shape[0] - 1)])
+        for m in within[::-1]:
+            end = path[m]
+            if float(np.linalg.norm(end - here)) < 1e-9:
+                continue
+            if raster.swept_clear(clear, free.origin, free.resolution, here, end, self._required):
+                return end.copy()
+        return None

@@ -1,0 +1,227 @@
+"""Visual free space: view polygons, merging, low obstacles, and rendered scenes
+checked against the true occupancy."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+from robot.core.camera import Rig, TrinocularHead
+from robot.core.config import Config, FreeSpaceConfig
+from robot.core.geometry import SE2, points_in_polygon
+from robot.mapping.free_space import (
+    FREE,
+    LOW,
+    SEEN,
+    FreeSpace,
+    FreeSpaceMapper,
+    floor_band_matches,
+    floor_band_row,
+    low_obstacles,
+    view_polygon,
+)
+from robot.perception.edge_stereo import match_frame
+from tests.mapping.support import make_matches, wall_points
+
+
+@pytest.fixture(scope="module")
+def head(config: Config) -> TrinocularHead:
+    return TrinocularHead.from_config(config.rig)
+
+
+@pytest.fixture(scope="module")
+def cfg(config: Config) -> FreeSpaceConfig:
+    return config.mapping.free_space
+
+
+def wall_ahead(x: float = 3.0) -> np.ndarray:
+    """Robot-frame points of a wall across the view at distance x."""
+    return np.column_stack([np.full(9, x), np.linspace(1.6, -1.6, 9)])
+
+
+def test_view_polygon_is_bounded_by_the_matches_and_the_cameras(head, cfg) -> None:
+    m = make_matches(head, wall_ahead(3.0), depth_sigma=0.05)
+    view = view_polygon(m, head, cfg, pass_width=0.8)
+    assert view is not None
+    cam_l = head.reference.mount.position[:2]
+    cam_r = head.right.mount.position[:2]
+    np.testing.assert_allclose(view.vertices[0], cam_l)
+    np.testing.assert_allclose(view.vertices[-1], cam_r)
+    # Every match is pulled towards the camera by depth_sigmas sigmas.
+    rng = np.linalg.norm(view.chain - cam_l, axis=1)
+    true = np.linalg.norm(m.points[:, :2] - cam_l, axis=1)
+    assert np.all(rng < true - 0.05)
+    # A wall alike in both images closes the view.
+    assert np.all(view.closed)
+    assert view_polygon(make_matches(head, wall_ahead()[:1]), head, cfg, 0.8) is None
+
+
+def test_far_matches_are_cut_to_max_range_and_spikes_back(head, cfg) -> None:
+    pts = np.array([[3.0, 1.0], [3.0, 0.5], [3.0, 0.2], [20.0, 0.05], [3.0, -0.1], [3.0, -0.5]])
+    view = view_polygon(make_matches(head, pts), head, cfg, pass_width=0.8)
+    assert view is not None
+    rng = np.linalg.norm(view.chain - head.reference.mount.position[:2], axis=1)
+    assert rng.max() <= cfg.max_range + 1e-9
+    far = make_matches(head, np.array([[3.0, 1.0], [30.0, 6.0], [30.0, -6.0], [3.0, -1.0]]))
+    view = view_polygon(far, head, cfg, pass_width=0.8)
+    assert (
+        view is not None and float(np.linalg.norm(view.chain, axis=1).max()) <= cfg.max_range + 0.2
+    )
+    # The lone far match between near ones is a spike: back to its neighbours.
+    spike = view_polygon(make_matches(head, pts), head, cfg, pass_width=0.8)
+    assert spike is not None
+    assert float(np.max(spike.chain[:, 0])) < 3.5
+
+
+def test_convex_object_bulges_towards_the_camera(head, cfg) -> None:
+    pillar = np.array([[3.0, 0.3], [3.0, -0.3]])
+    plain = view_polygon(make_matches(head, pillar), head, cfg, 0.8)
+    round_ = view_polygon(make_matches(head, pillar, occluding=[1, -1]), head, cfg, 0.8)
+    assert plain is not None and round_ is not None
+    assert round_.chain.shape[0] == plain.chain.shape[0] + 1
+    assert float(round_.chain[1, 0]) < float(plain.chain[:, 0].min()) - 0.2
+
+
+def test_merging_erodes_old_space_and_keeps_the_footprint(head, cfg) -> None:
+    cfg = dataclasses.replace(cfg, erosion_per_rad=0.05)
+    mapper = FreeSpaceMapper(cfg, head, body_radius=0.325)
+    first = mapper.update(make_matches(head, wall_ahead(4.0)), SE2(), 0.0)
+    assert first.area_m2 > 2.0
+    assert np.all(first.free <= first.seen)
+    # Turning away: the old view erodes with the motion uncertainty, the footprint stays.
+    out = first
+    for k in range(1, 80):
+        out = mapper.update(make_matches(head, np.zeros((0, 2))), SE2(0, 0, 0.04 * k), 0.1 * k)
+    assert out.erosion == pytest.approx(cfg.erosion_per_rad * 0.04 * 79, rel=1e-6)
+    assert out.area_m2 < first.area_m2
+    assert out.seen_area_m2 == pytest.approx(first.seen_area_m2)
+    r, c = np.nonzero(out.free)
+    centres = out.cell_centers(r, c)
+    assert np.any(np.linalg.norm(centres, axis=1) < 0.2)  # the robot's own cells
+    with pytest.raises(ValueError):
+        out.cells[0, 0] = 1  # frozen
+    assert isinstance(out.to_gridmap().cells, np.ndarray)
+
+
+def test_matches_seen_again_carve_the_free_space(head, cfg) -> None:
+    mapper = FreeSpaceMapper(cfg, head, body_radius=0.325)
+    mapper.update(make_matches(head, wall_ahead(5.0)), SE2(), 0.0)
+    # A pillar appears at 2 m: its matches carve the old free space.
+    out = mapper.update(make_matches(head, np.array([[2.0, 0.1], [2.0, -0.1]])), SE2(), 0.1)
+    cell = np.floor((np.array([2.0, 0.1]) - np.array(out.origin)) / out.resolution).astype(int)
+    assert not out.free[cell[1], cell[0]]
+    assert out.obstacle[cell[1], cell[0]]
+
+
+def test_low_obstacles_from_the_floor_band(config: Config, head, cfg) -> None:
+    from robot.sim.render import Renderer
+    from robot.sim.worldfile import load_world
+
+    world = load_world("hallway")
+    rig = Rig.from_config(config.rig)
+    renderer = Renderer(world, rig, config.sim)
+    row = floor_band_row(head, cfg.low_band_ranges[0])
+    # The lobby's middle bench (0.45 m high) 2 m ahead.
+    pose = SE2(41.0, 5.8, math.pi / 2)
+    views = renderer.render(pose, 0.0, np.random.default_rng(0))
+    pc = config.perception
+    band = floor_band_matches(views.ref, views.right, row, pc.edges, pc.edge_stereo, head)
+    pts, joined = low_obstacles(band, row, head, cfg)
+    world_pts = pose.apply(pts)
+    on_bench = (np.abs(world_pts[:, 0] - 41.0) < 1.0) & (np.abs(world_pts[:, 1] - 7.8) < 0.4)
+    assert np.count_nonzero(on_bench) >= 2
+    assert joined.shape[0] == max(0, pts.shape[0] - 1)
+    # Seen from distinct viewpoints they become low obstacles, out of the free space.
+    mapper = FreeSpaceMapper(cfg, head, body_radius=0.325)
+    m = match_frame(views.ref, views.right, pc.edges, pc.edge_stereo, head)
+    out = None
+    for k in range(cfg.low_min_views):
+        p = SE2(pose.x, pose.y - 0.2 * k, pose.theta)
+        v = renderer.render(p, 0.0, np.random.default_rng(k))
+        b = floor_band_matches(v.ref, v.right, row, pc.edges, pc.edge_stereo, head)
+        m = match_frame(v.ref, v.right, pc.edges, pc.edge_stereo, head)
+        out = mapper.update(m, p, float(k), low_obstacles(b, row, head, cfg))
+    assert out is not None
+    i, j = np.nonzero(out.low)
+    centres = out.cell_centers(i, j)
+    assert np.any((np.abs(centres[:, 0] - 41.0) < 1.0) & (np.abs(centres[:, 1] - 7.8) < 0.4))
+    assert not np.any(out.free & out.low)
+
+
+@pytest.mark.parametrize("world_name", ["hallway", "office"])
+def test_rendered_views_never_free_a_true_obstacle(config: Config, head, cfg, world_name) -> None:
+    """Single views at random reachable poses (the pose known exactly): the free
+    space never covers an obstacle the horizon band can see (walls, doors,
+    pillars, tall furniture). Low furniture is the floor band's; it is left out."""
+    from robot.sim.render import Renderer
+    from robot.sim.truth import reachable_centres, true_occupancy
+    from robot.sim.worldfile import load_world
+
+    world = load_world(world_name)
+    rig = Rig.from_config(config.rig)
+    renderer = Renderer(world, rig, config.sim)
+    tall = dataclasses.replace(
+        world, boxes=tuple(b for b in world.boxes if b.height >= head.reference.mount.z + 0.1)
+    )
+    occ = true_occupancy(tall, cfg.resolution, config.body.height)
+    reach = reachable_centres(world, config.body.radius, 0.1, config.body.height)
+    ii, jj = np.nonzero(reach.cells == 0)
+    rng = np.random.default_rng(7)
+    pc = config.perception
+    bad = total = 0
+    for _ in range(12):
+        k = int(rng.integers(ii.shape[0]))
+        c = reach.cell_centers(ii[k : k + 1], jj[k : k + 1])[0]
+        pose = SE2(float(c[0]), float(c[1]), float(rng.uniform(-math.pi, math.pi)))
+        views = renderer.render(pose, 0.0, rng)
+        m = match_frame(views.ref, views.right, pc.edges, pc.edge_stereo, head)
+        out = FreeSpaceMapper(cfg, head, config.body.radius).update(m, pose, 0.0)
+        r, q = np.nonzero(out.free)
+        xy = out.cell_centers(r, q)
+        oi = np.floor((xy[:, 1] - occ.origin[1]) / occ.resolution).astype(int)
+        oj = np.floor((xy[:, 0] - occ.origin[0]) / occ.resolution).astype(int)
+        inside = (oi >= 0) & (oi < occ.shape[0]) & (oj >= 0) & (oj < occ.shape[1])
+        bad += int(np.count_nonzero(occ.cells[oi[inside], oj[inside]] == 100))
+        total += r.shape[0]
+        # The current polygon is in the model frame and contains the camera.
+        cam = pose.apply(head.reference.mount.position[None, :2])
+        if out.polygon.shape[0]:
+            assert points_in_polygon(
+                cam + 0.01 * np.array([[math.cos(pose.theta), math.sin(pose.theta)]]), out.polygon
+            )[0]
+    assert total > 1000
+    assert bad <= 0.001 * total, f"{bad} of {total} free cells on true obstacles"
+
+
+def test_flags_bad_input_and_determinism(head, cfg) -> None:
+    assert int(FREE) & int(SEEN) & int(LOW) == 0
+    mapper = FreeSpaceMapper(cfg, head, body_radius=0.325)
+    with pytest.raises(ValueError, match="EdgeMatches"):
+        mapper.update([], SE2(), 0.0)  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match="SE2"):
+        mapper.update(make_matches(head, wall_ahead()), None, 0.0)  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match="body_radius"):
+        FreeSpaceMapper(cfg, head, body_radius=0.0)
+    with pytest.raises(ValueError, match="min_range"):
+        FreeSpaceMapper(dataclasses.replace(cfg, min_range=9.0), head, 0.3)
+
+    def run() -> FreeSpace:
+        fm = FreeSpaceMapper(cfg, head, body_radius=0.325)
+        out = None
+        for k in range(5):
+            pts = np.concatenate(
+                [wall_points(1.2, 2.0, 6.0, 0.5), wall_points(-1.2, 2.0, 6.0, 0.5)]
+            )
+            pts = pts[pts[:, 0] - 0.3 * k > 1.6]
+            out = fm.update(make_matches(head, pts - [0.3 * k, 0.0]), SE2(0.3 * k, 0, 0), 0.1 * k)
+        assert out is not None
+        return out
+
+    a, b = run(), run()
+    np.testing.assert_array_equal(a.cells, b.cells)
+    assert a.origin == b.origin and a.area_m2 == b.area_m2
+    # Moving forward keeps growing the raster and the free space.
+    assert a.area_m2 > 3.0

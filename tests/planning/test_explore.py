@@ -1,0 +1,278 @@
+"""Exploration planner: rotation in front of a blank wall, never leaving free
+space (over many random situations), frontiers, the end, obstacles, bumps."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+import pytest
+
+from robot.core.config import Config
+from robot.core.geometry import SE2
+from robot.mapping.free_space import FREE, OBSTACLE, SEEN, FreeSpace
+from robot.planning import raster
+from robot.planning.explore import ExplorePlanner, ExploreStep
+
+RES = 0.05
+RADIUS = 0.325
+
+
+def make_free(
+    free: np.ndarray, t: float, obstacle: np.ndarray | None = None, seen: np.ndarray | None = None
+) -> FreeSpace:
+    cells = np.zeros(free.shape, np.uint8)
+    cells[free] |= FREE
+    cells[seen if seen is not None else free] |= SEEN
+    if obstacle is not None:
+        cells[obstacle] |= OBSTACLE
+    return FreeSpace(t, np.zeros((0, 2)), cells, (0.0, 0.0), RES, SE2(), 0.0)
+
+
+def disc(shape: tuple[int, int], centre: tuple[float, float], radius: float) -> np.ndarray:
+    yy, xx = np.mgrid[0 : shape[0], 0 : shape[1]]
+    cx, cy = centre[0] / RES - 0.5, centre[1] / RES - 0.5
+    return (xx - cx) ** 2 + (yy - cy) ** 2 <= (radius / RES) ** 2
+
+
+@pytest.fixture()
+def planner(config: Config) -> ExplorePlanner:
+    return ExplorePlanner(config.planning.explore, config.limits, RADIUS, np.random.default_rng(1))
+
+
+@dataclass
+class Drive:
+    """Integrates the planner's commands (unicycle at the control rate)."""
+
+    planner: ExplorePlanner
+    pose: SE2
+    free: FreeSpace
+    dt: float = 0.05
+    t: float = 0.0
+
+    def step(self, **kw: object) -> ExploreStep:
+        self.t += self.dt
+        # A new free space (same cells) every two ticks, like the camera rate.
+        if round(self.t / self.dt) % 2 == 0:
+            self.free = dataclasses.replace(self.free, t=self.t)
+        out = self.planner.update(self.t, self.pose, self.free, **kw)  # type: ignore[arg-type]
+        v, w = out.command.v, out.command.w
+        self.pose = self.pose @ SE2(v * self.dt, 0.0, w * self.dt)
+        return out
+
+
+def test_blank_wall_makes_it_rotate(planner: ExplorePlanner) -> None:
+    """Mobi pointed at a blank wall: no edges, free space = the footprint only."""
+    shape = (120, 120)
+    fp = disc(shape, (3.0, 3.0), RADIUS)
+    drive = Drive(planner, SE2(3.0, 3.0, 0.0), make_free(fp, 0.0))
+    outs = [drive.step() for _ in range(400)]
+    moving = [o for o in outs if o.mode != "settle"]
+    assert moving, "never left the start"
+    assert all(o.command.v == 0.0 for o in outs)
+    assert sum(abs(o.command.w) > 0 for o in moving) > 0.8 * len(moving)
+    assert drive.pose.distance_to(SE2(3.0, 3.0, 0.0)) < 1e-9
+
+
+def random_world(rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray, SE2]:
+    """A random free space: rooms and corridors (rectangles), partly walled."""
+    shape = (160, 160)  # 8 m x 8 m
+    free = np.zeros(shape, dtype=np.uint8)
+    for _ in range(int(rng.integers(2, 6))):
+        w, h = rng.uniform(0.9, 4.0, 2) / RES
+        x0, y0 = rng.uniform(0.5, 7.5 - w * RES), rng.uniform(0.5, 7.5 - h * RES)
+        cv2.rectangle(
+            free, (int(x0 / RES), int(y0 / RES)), (int(x0 / RES + w), int(y0 / RES + h)), 1, -1
+        )
+    free_b = free.astype(bool)
+    clear = raster.clearance(free_b, RES)
+    ok = np.argwhere(clear >= RADIUS + 0.1)
+    r, c = ok[int(rng.integers(ok.shape[0]))]
+    pose = SE2((c + 0.5) * RES, (r + 0.5) * RES, float(rng.uniform(-math.pi, math.pi)))
+    # Walls around part of it (the rest borders unexplored space).
+    ring = cv2.dilate(free, np.ones((3, 3), np.uint8)).astype(bool) & ~free_b
+    # Walled on one side of a random line; open (unexplored) on the other.
+    yy, xx = np.mgrid[0 : shape[0], 0 : shape[1]]
+    a = rng.uniform(0, 2 * math.pi)
+    walled = ring & ((xx - 80) * math.cos(a) + (yy - 80) * math.sin(a) > 0)
+    return free_b, walled, pose
+
+
+@pytest.mark.parametrize("seed", range(12))
+def test_never_leaves_free_space(config: Config, seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    free, walled, pose = random_world(rng)
+    fs = make_free(free, 0.0, obstacle=walled)
+    clear = raster.clearance(free, RES)
+    planner = ExplorePlanner(
+        dataclasses.replace(config.planning.explore, initial_scan_deg=45.0),
+        config.limits,
+        RADIUS,
+        np.random.default_rng(seed),
+    )
+    drive = Drive(planner, pose, fs)
+    travelled = 0.0
+    for _ in range(700):
+        before = drive.pose
+        drive.step()
+        travelled += before.distance_to(drive.pose)
+        c = raster.values_at(clear, (0.0, 0.0), RES, drive.pose.translation[None])[0]
+        # The body's disc stays inside free space (half a cell of rasterisation).
+        assert c >= RADIUS - 0.5 * RES, f"left free space at {drive.pose} (clearance {c:.3f})"
+    MOVED[seed] = travelled
+
+
+MOVED: dict[int, float] = {}
+
+
+def test_random_situations_do_move() -> None:
+    """The property above is not vacuous: most random situations drive somewhere."""
+    if len(MOVED) < 12:
+        pytest.skip("needs the random-situation runs first")
+    assert sum(d > 0.5 for d in MOVED.values()) >= 3, MOVED
+
+
+def test_prefers_the_branch_that_leads_somewhere(config: Config) -> None:
+    """A T junction: the left branch ends at a wall, the right one in unexplored space."""
+    shape = (200, 200)
+    free = np.zeros(shape, dtype=bool)
+    free[90:110, 20:100] = True  # stem along x (1 m wide), x 1..5
+    free[30:170, 100:120] = True  # cross bar along y
+    wall = np.zeros(shape, dtype=bool)
+    wall[28:30, 100:120] = True  # the bottom branch is closed
+    wall[89, 20:100] = wall[110, 20:100] = True
+    wall[30:170, 120] = True
+    wall[30:90, 99] = wall[110:170, 99] = True
+    wall[90:110, 19] = True
+    planner = ExplorePlanner(
+        dataclasses.replace(config.planning.explore, initial_scan_deg=0.0),
+        config.limits,
+        RADIUS,
+        np.random.default_rng(0),
+    )
+    drive = Drive(planner, SE2(2.0, 5.0, 0.0), make_free(free, 0.0, obstacle=wall))
+    lowest = drive.pose.y
+    for _ in range(1200):
+        drive.step()
+        lowest = min(lowest, drive.pose.y)
+    assert drive.pose.y > 5.5, f"went the wrong way: {drive.pose}"
+    assert lowest > 4.0, "explored the closed branch"
+
+
+def test_done_when_nothing_new_is_reachable(config: Config) -> None:
+    """A closed room, all seen: it looks around once, then stops."""
+    shape = (100, 100)
+    free = np.zeros(shape, dtype=bool)
+    free[20:80, 20:80] = True
+    wall = cv2.dilate(free.astype(np.uint8), np.ones((5, 5), np.uint8)).astype(bool) & ~free
+    planner = ExplorePlanner(
+        config.planning.explore, config.limits, RADIUS, np.random.default_rng(0)
+    )
+    drive = Drive(planner, SE2(2.5, 2.5, 0.0), make_free(free, 0.0, obstacle=wall))
+    outs = []
+    for _ in range(int(120 / drive.dt)):
+        outs.append(drive.step())
+        if outs[-1].done:
+            break
+    assert outs[-1].done, outs[-1].status
+    assert "done" in outs[-1].status
+    assert outs[-1].command.v == 0.0 and outs[-1].command.w == 0.0
+    # Once done it stays done.
+    assert drive.step().done
+
+
+@dataclass(frozen=True)
+class Grid:
+    occupied: np.ndarray
+    origin: tuple[float, float]
+    resolution: float
+
+
+def test_obstacle_grid_blocks_paths(config: Config) -> None:
+    """A corridor into unexplored space, blocked by an occupied grid cell row
+    (what the occupancy grid sees of a low table): the planner does not pass it."""
+    shape = (60, 200)
+    free = np.zeros(shape, dtype=bool)
+    free[10:50, 0:200] = True
+    seen = free.copy()
+    wall = np.zeros(shape, dtype=bool)
+    wall[9, :] = wall[50, :] = True
+    grid = Grid(np.ones((40, 2), dtype=bool), (4.0, 0.5), 0.05)  # x 4.0..4.1 across the corridor
+    planner = ExplorePlanner(
+        dataclasses.replace(config.planning.explore, initial_scan_deg=0.0),
+        config.limits,
+        RADIUS,
+        np.random.default_rng(0),
+    )
+    drive = Drive(planner, SE2(1.0, 1.5, 0.0), make_free(free, 0.0, obstacle=wall, seen=seen))
+    for _ in range(1500):
+        drive.step(obstacles=[grid])
+        assert drive.pose.x < 4.0 - RADIUS + 0.03
+
+
+def test_bump_backs_off(config: Config) -> None:
+    shape = (100, 100)
+    free = np.zeros(shape, dtype=bool)
+    free[10:90, 10:90] = True
+    planner = ExplorePlanner(
+        config.planning.explore, config.limits, RADIUS, np.random.default_rng(0)
+    )
+    drive = Drive(planner, SE2(2.5, 2.5, 0.0), make_free(free, 0.0))
+    drive.step()
+    out = drive.step(bumped=True)
+    assert out.mode == "backoff"
+    assert drive.step(bumped=True).command.v < 0.0
+
+
+def test_determinism_and_bad_input(config: Config) -> None:
+    def run() -> list[tuple[float, float]]:
+        rng = np.random.default_rng(5)
+        free, walled, pose = random_world(rng)
+        planner = ExplorePlanner(
+            config.planning.explore, config.limits, RADIUS, np.random.default_rng(3)
+        )
+        drive = Drive(planner, pose, make_free(free, 0.0, obstacle=walled))
+        return [(o.command.v, o.command.w) for o in (drive.step() for _ in range(900))]
+
+    assert run() == run()
+    planner = ExplorePlanner(
+        config.planning.explore, config.limits, RADIUS, np.random.default_rng(0)
+    )
+    with pytest.raises(ValueError, match="finite"):
+        planner.update(math.inf, SE2(), None)
+    assert planner.update(0.0, None, None).command.is_stop
+    with pytest.raises(ValueError, match="body_radius"):
+        ExplorePlanner(config.planning.explore, config.limits, 0.0, np.random.default_rng(0))
+    with pytest.raises(ValueError, match="min_step"):
+        ExplorePlanner(
+            dataclasses.replace(config.planning.explore, min_step=5.0),
+            config.limits,
+            RADIUS,
+            np.random.default_rng(0),
+        )
+
+
+def test_framed_grid_is_moved_into_the_planner_frame(config: Config) -> None:
+    """A grid kept in the odometry frame, with the correction into the model frame."""
+    from robot.planning.explore import FramedGrid
+
+    shape = (60, 200)
+    free = np.zeros(shape, dtype=bool)
+    free[10:50, 0:200] = True
+    wall = np.zeros(shape, dtype=bool)
+    wall[9, :] = wall[50, :] = True
+    # In the grid's frame the row of cells is at x = 3.0; the frame is 1 m behind.
+    grid = FramedGrid(np.ones((40, 2), dtype=bool), (3.0, 0.5), 0.05, SE2(1.0, 0.0, 0.0))
+    planner = ExplorePlanner(
+        dataclasses.replace(config.planning.explore, initial_scan_deg=0.0),
+        config.limits,
+        RADIUS,
+        np.random.default_rng(0),
+    )
+    drive = Drive(planner, SE2(1.0, 1.5, 0.0), make_free(free, 0.0, obstacle=wall))
+    for _ in range(1500):
+        drive.step(obstacles=[grid])
+        assert drive.pose.x < 4.0 - RADIUS + 0.03

@@ -1,0 +1,87 @@
+"""The 'explore' task headless: a short seeded exploration of the hallway, and determinism."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from robot.core.config import load_config
+from robot.runtime.build import build
+from robot.runtime.headless import comparable, run_headless
+from robot.runtime.stages import ExploreTask
+
+REPORT_KEYS = (
+    "explored_area_m2",
+    "coverage",
+    "time_to_coverage_80_s",
+    "free_space_false_m2",
+    "distance_m",
+    "collisions",
+    "edge_match_precision",
+    "matches_per_frame",
+    "spine_error_cm_median",
+    "door_precision",
+    "door_recall",
+)
+
+
+def _config(**extra: object):
+    overrides = {
+        "sim.world": "hallway",
+        "sim.seed": 1,
+        "perception.dense_stereo.enabled": False,
+        # A quarter turn to look around, so the short run gets going.
+        "planning.explore.initial_scan_deg": 90.0,
+        **extra,
+    }
+    return load_config(overrides=overrides)
+
+
+def test_explore_is_registered_with_the_edge_pipeline() -> None:
+    assembly = build(_config())
+    try:
+        assert "explore" in assembly.robot.task_names
+        assert {"matches", "walls", "free_space"} <= set(assembly.robot.pipeline.stage_names)
+        assert isinstance(assembly.robot._task_factories["explore"](), ExploreTask)
+    finally:
+        assembly.close()
+    without = build(_config(**{"perception.edges.enabled": False}))
+    try:
+        assert "explore" not in without.robot.task_names
+    finally:
+        without.close()
+
+
+def test_short_exploration_moves_without_collision_and_coverage_grows() -> None:
+    result = run_headless(_config(), task="explore", duration=60.0)
+    r = result.report
+    for key in REPORT_KEYS:
+        assert key in r, key
+    json.dumps(r)
+    assert r["collisions"] == 0
+    assert r["distance_m"] > 1.0
+    curve = np.array(r["coverage_curve"])
+    assert curve.shape[0] > 10
+    assert curve[-1, 1] > curve[0, 1] + 0.03, curve[[0, -1]]
+    assert 0.0 < r["coverage"] <= 1.0
+    assert r["explored_area_m2"] > 20.0
+    assert r["edge_match_precision"] >= 0.9
+    assert r["matches_per_frame"] > 5
+    assert r["free_space_false_m2"] < 1.0
+    assert r["model_pose_error_m"] < 0.2
+
+
+def test_same_seed_same_report() -> None:
+    a = run_headless(_config(), task="explore", duration=15.0).report
+    b = run_headless(_config(), task="explore", duration=15.0).report
+    assert comparable(a) == comparable(b)
+    c = run_headless(_config(**{"sim.seed": 2}), task="explore", duration=15.0).report
+    assert comparable(c) != comparable(a)
+
+
+@pytest.mark.parametrize("task", ["drive"])
+def test_other_tasks_still_get_the_edge_report(task: str) -> None:
+    r = run_headless(_config(), task=task, duration=5.0).report
+    assert "coverage" in r and "edge_match_precision" in r
