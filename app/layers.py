@@ -6,17 +6,19 @@ A layer creates its scene handles ONCE, under its own root node
 removes and re-adds nodes per frame and never invents a new node name per
 frame: viser keeps every created node in its replay buffer for new clients.
 
-Adding a later stage's drawing (edges, stereo matches, wall spines, doors,
-free space, occupancy grid, radial map, planned path) means writing a
-:class:`StageLayer` subclass that reads ``snapshot.layers[stage]`` and
-listing it in :func:`default_layers`; the registry adds its checkbox.
+A stage's drawing is a :class:`StageLayer` subclass that reads
+``snapshot.layers[stage]`` (the stage layers live in ``app.stage_layers``);
+a :class:`PanelLayer` draws into the camera column instead of the scene
+(marks on the camera images, the disparity image). The registry gives
+every layer one checkbox, and a legend where the layer has one.
 """
 
 from __future__ import annotations
 
 import abc
 import math
-from collections.abc import Iterator, Sequence
+import time
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -149,26 +151,44 @@ class Layer(abc.ABC):
         """Move or refill the existing handles from ``snap`` (default: static layer)."""
         del snap, frame
 
+    def legend_html(self) -> str | None:
+        """HTML shown under the layer's checkbox (colour key), or None."""
+        return None
+
 
 class StageLayer(Layer):
     """A layer that draws one pipeline stage's output (``snapshot.layers[stage]``).
 
     Subclasses set ``stage`` and implement :meth:`draw`; while the stage has
-    produced nothing the layer's content is hidden.
+    produced nothing the layer's content is hidden. A new output is drawn
+    once; with ``period`` > 0 (heavy layers: floor images) at most once per
+    ``period`` seconds of robot time, the newest output when it is due.
     """
 
     stage: str
     """Key of the stage output in ``Snapshot.layers``."""
+    period: float = 0.0
+    """Least robot time between two draws, s (0: every new output)."""
 
     def __init__(self) -> None:
         super().__init__()
         self._last: Any = None
+        self._drawn_t: float | None = None
         self._content: viser.FrameHandle | None = None
+        self.draw_count = 0
+        """Outputs drawn so far (for tests and figures)."""
 
     def attach(self, scene: viser.SceneApi) -> None:
         super().attach(scene)
         self._content = scene.add_frame(f"/{self.name}/content", show_axes=False, visible=False)
         self.create_content(scene, f"/{self.name}/content")
+
+    @property
+    def content(self) -> viser.FrameHandle:
+        """The node holding everything the layer draws (hidden without output)."""
+        if self._content is None:
+            raise RuntimeError(f"layer '{self.name}' is not attached")
+        return self._content
 
     def create(self, scene: viser.SceneApi, root: str) -> None:
         del scene, root
@@ -181,14 +201,82 @@ class StageLayer(Layer):
     def draw(self, output: Any, snap: Snapshot, frame: DisplayFrame) -> None:
         """Update the handles from the stage's output message."""
 
+    def output(self, snap: Snapshot) -> Any:
+        """The stage's output in ``snap`` (None when there is none)."""
+        return snap.layers.get(self.stage)
+
     def update(self, snap: Snapshot, frame: DisplayFrame) -> None:
-        output = snap.layers.get(self.stage)
-        assert self._content is not None
-        self._content.visible = output is not None
-        if output is None or output is self._last:
+        output = self.output(snap)
+        content = self.content
+        if output is None:
+            content.visible = False
             return
-        self._last = output
-        self.draw(output, snap, frame)
+        # A heavy layer drawn recently waits: the newest output goes out when due.
+        due = self._drawn_t is None or not (0.0 <= snap.t - self._drawn_t < self.period)
+        if output is not self._last and due:
+            self.draw(output, snap, frame)
+            self._last = output
+            self._drawn_t = snap.t
+            self.draw_count += 1
+        content.visible = self._last is not None
+
+
+Annotator = Callable[[NDArray[np.uint8]], None]
+"""Draws into an (H, W, 3) RGB copy of a camera image, in place."""
+
+
+class PanelLayer(Layer):
+    """A switchable drawing in the camera column instead of the 3D scene.
+
+    It has no scene node. The page calls :meth:`attach_gui` once inside the
+    camera column, :meth:`annotators` whenever it sends a new set of camera
+    images, and :meth:`update_panel` at the image rate.
+    """
+
+    def __init__(self) -> None:
+        super().__init__()
+        self._shown = self.visible_by_default
+        self._attached = False
+
+    def attach(self, scene: viser.SceneApi) -> None:
+        del scene
+        if self._attached:
+            raise RuntimeError(f"layer '{self.name}' is already attached")
+        self._attached = True
+
+    def create(self, scene: viser.SceneApi, root: str) -> None:
+        del scene, root
+
+    @property
+    def root(self) -> viser.FrameHandle:
+        raise RuntimeError(f"layer '{self.name}' draws in the panel, it has no scene node")
+
+    @property
+    def visible(self) -> bool:
+        return self._shown
+
+    @visible.setter
+    def visible(self, value: bool) -> None:
+        self._shown = bool(value)
+        self.on_visible(self._shown)
+
+    def on_visible(self, visible: bool) -> None:
+        """Show or hide the layer's GUI elements (default: nothing to do)."""
+        del visible
+
+    def attach_gui(self, gui: viser.GuiApi, order: float | None) -> None:
+        """Add the layer's GUI elements (default: none) at ``order``."""
+        del gui, order
+
+    def annotators(self, snap: Snapshot) -> dict[str, Annotator]:
+        """Drawings onto the camera images of ``snap.frames``, by image key."""
+        del snap
+        return {}
+
+    def update_panel(self, snap: Snapshot) -> bool:
+        """Refresh the layer's GUI elements; True when something was sent."""
+        del snap
+        return False
 
 
 # --------------------------------------------------------------------------- built-in layers
@@ -432,7 +520,11 @@ class LayerRegistry:
         self._scene = scene
         self._layers: dict[str, Layer] = {}
         self._frames = FrameTracker()
+        self._last_frame: DisplayFrame | None = None
         self.checkboxes: dict[str, viser.GuiCheckboxHandle] = {}
+        self.legends: dict[str, viser.GuiHtmlHandle] = {}
+        self.layer_ms: dict[str, float] = {}
+        """Wall-clock time spent updating each layer so far, ms (figures only)."""
 
     def add(self, layer: Layer) -> Layer:
         """Attach ``layer`` (creates its handles) and register it."""
@@ -452,7 +544,8 @@ class LayerRegistry:
         return iter(self._layers.values())
 
     def add_checkboxes(self, gui: viser.GuiApi) -> None:
-        """One checkbox per layer in the current GUI container (shared by all pages)."""
+        """One checkbox per layer (and its legend) in the current GUI container
+        (shared by all pages)."""
         for layer in self._layers.values():
             box = gui.add_checkbox(layer.label, initial_value=layer.visible)
 
@@ -463,13 +556,62 @@ class LayerRegistry:
 
             box.on_update(toggle)
             self.checkboxes[layer.name] = box
+            legend = layer.legend_html()
+            if legend:
+                self.legends[layer.name] = gui.add_html(legend)
+
+    def panel_layers(self) -> list[PanelLayer]:
+        return [layer for layer in self._layers.values() if isinstance(layer, PanelLayer)]
+
+    def attach_gui(self, gui: viser.GuiApi, order: float | None = None) -> None:
+        """Let the panel layers add their GUI elements (inside the camera column)."""
+        for i, layer in enumerate(self.panel_layers()):
+            layer.attach_gui(gui, None if order is None else order + 0.01 * i)
+
+    def annotators(self, snap: Snapshot) -> dict[str, list[Annotator]]:
+        """The visible panel layers' drawings onto the camera images, by image key."""
+        out: dict[str, list[Annotator]] = {}
+        for layer in self.panel_layers():
+            if layer.visible:
+                for key, fn in layer.annotators(snap).items():
+                    out.setdefault(key, []).append(fn)
+        return out
+
+    def update_panels(self, snap: Snapshot) -> bool:
+        """Refresh the visible panel layers; True when one sent something."""
+        sent = False
+        for layer in self.panel_layers():
+            if layer.visible:
+                sent = layer.update_panel(snap) or sent
+        return sent
+
+    @property
+    def last_frame(self) -> DisplayFrame | None:
+        """The display frame of the last snapshot drawn."""
+        return self._last_frame
 
     def update(self, snap: Snapshot) -> DisplayFrame:
-        """Update every visible layer from ``snap``; hidden layers catch up when shown."""
+        """Update every visible layer from ``snap``; hidden layers catch up when shown.
+
+        At most one heavy layer (a floor image, ``StageLayer.period`` > 0) draws
+        per update: the others are still due and draw on the next ones, so two
+        PNGs are never encoded in the same render tick.
+        """
         frame = self._frames.frame(snap)
+        self._last_frame = frame
+        heavy_drawn = False
         for layer in self._layers.values():
             if layer.visible:
+                heavy = isinstance(layer, StageLayer) and layer.period > 0
+                if heavy and heavy_drawn:
+                    continue
+                start = time.perf_counter()
+                before = layer.draw_count if heavy else 0
                 layer.update(snap, frame)
+                if heavy and layer.draw_count != before:
+                    heavy_drawn = True
+                ms = (time.perf_counter() - start) * 1000.0
+                self.layer_ms[layer.name] = self.layer_ms.get(layer.name, 0.0) + ms
         return frame
 
 

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import html
 import math
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 
 import cv2
@@ -35,8 +36,9 @@ def _deg(rad: float) -> float:
     return math.degrees(rad)
 
 
-def status_markdown(snap: Snapshot | None, *, problem: str = "") -> str:
-    """The status panel: mode, pose, speed, bumpers, battery, time, health."""
+def status_markdown(snap: Snapshot | None, *, problem: str = "", progress: str = "") -> str:
+    """The status panel: mode, task status, exploration progress, pose, speed,
+    bumpers, battery, time, health. ``progress`` is one line of plain text."""
     head = f"**Problem:** {_md(problem)}\n\n" if problem else ""
     if snap is None:
         return head + "Waiting for the robot's first tick..."
@@ -44,8 +46,11 @@ def status_markdown(snap: Snapshot | None, *, problem: str = "") -> str:
     lines: list[str] = []
     if snap.estop:
         lines.append("**E-STOP ENGAGED**: all motion stopped until released")
-    mode = snap.mode + (f" ({_md(snap.task_status)})" if snap.task_status else "")
-    lines.append(f"**Mode:** {_md(mode)}")
+    lines.append(f"**Mode:** {_md(snap.mode)}")
+    if snap.task_status:
+        lines.append(f"**Task status:** {_md(snap.task_status)}")
+    if progress:
+        lines.append(f"**Exploration:** {_md(progress)}")
     o = b.odom
     lines.append(f"**Pose (odometry):** x {o.x:.2f} m, y {o.y:.2f} m, heading {_deg(o.theta):.1f}°")
     if snap.truth_pose is not None:
@@ -118,10 +123,15 @@ class CameraView:
 
 
 def as_rgb(
-    image: NDArray[np.uint8] | None, shape: tuple[int, int], scale: float, missing: str
+    image: NDArray[np.uint8] | None,
+    shape: tuple[int, int],
+    scale: float,
+    missing: str,
+    annotate: Sequence[Callable[[NDArray[np.uint8]], None]] = (),
 ) -> NDArray[np.uint8]:
     """An (H, W, 3) uint8 image for the page; a grey card naming ``missing``
-    when there is no image."""
+    when there is no image. ``annotate`` draw into a copy of the image at its
+    own size, before it is scaled (never into the sensor's array)."""
     h, w = shape
     if image is None:
         card = np.full((h, w, 3), 48, dtype=np.uint8)
@@ -146,6 +156,11 @@ def as_rgb(
             out = np.ascontiguousarray(img[:, :, :3])
         else:
             raise ValueError(f"as_rgb: expected (H, W) or (H, W, 3) image, got {img.shape}")
+        if annotate:
+            if np.may_share_memory(out, img):
+                out = out.copy()
+            for draw in annotate:
+                draw(out)
     if scale != 1.0:
         size = (max(1, round(out.shape[1] * scale)), max(1, round(out.shape[0] * scale)))
         out = cv2.resize(out, size, interpolation=cv2.INTER_AREA if scale < 1 else cv2.INTER_LINEAR)
@@ -172,13 +187,21 @@ class CameraPanel:
         self.updates = 0
         """Number of sensor sets shown so far."""
 
-    def update(self, frames: SensorFrames | None) -> bool:
-        """Show ``frames`` if they are new; returns True when images were sent."""
+    def update(
+        self,
+        frames: SensorFrames | None,
+        annotate: Mapping[str, Sequence[Callable[[NDArray[np.uint8]], None]]] | None = None,
+    ) -> bool:
+        """Show ``frames`` if they are new, with the drawings of ``annotate`` (by
+        image key) on them; returns True when images were sent."""
         if frames is None or frames.t == self._last_t:
             return False
         self._last_t = frames.t
+        marks = annotate or {}
         for v in self._views:
             img = getattr(frames, v.key)
-            self.images[v.key].image = as_rgb(img, v.shape, self._scale, f"no {v.label.lower()}")
+            self.images[v.key].image = as_rgb(
+                img, v.shape, self._scale, f"no {v.label.lower()}", marks.get(v.key, ())
+            )
         self.updates += 1
         return True

@@ -25,6 +25,8 @@ import viser._messages as viser_messages
 from app.controls import AccessControl, EStopControls
 from app.layers import Layer, LayerRegistry, default_layers
 from app.panels import CameraPanel, CameraView, events_markdown, status_markdown
+from app.progress import ExploreProgress
+from app.stage_layers import stage_layers
 from robot.core.config import Config
 from robot.core.geometry import SE2
 from robot.runtime.build import Assembly
@@ -54,6 +56,8 @@ class RenderStats:
     last_seq: int = -1
     """Snapshot sequence number drawn last."""
     errors: int = 0
+    panel_updates: int = 0
+    """Panel-layer refreshes sent (the disparity image)."""
 
 
 def _no_share_url(verbose: bool = True) -> None:
@@ -111,6 +115,7 @@ class RobotApp:
         self.cameras: CameraPanel | None = None
         self.status: viser.GuiMarkdownHandle | None = None
         self.events: viser.GuiMarkdownHandle | None = None
+        self.progress: ExploreProgress | None = None
 
     # ------------------------------------------------------------------ properties
 
@@ -156,6 +161,14 @@ class RobotApp:
         )
         self._server = server
         disable_share_url(server)
+        cfg = self._config
+        # The reachable floor (coverage in the status panel) is computed once.
+        self.progress = ExploreProgress(
+            self._assembly.world,
+            cfg.body.radius,
+            cfg.mapping.free_space.resolution,
+            cfg.body.height,
+        )
         server.gui.configure_theme(show_share_button=False, brand_color=(40, 110, 230))
         self._build_scene(server)
         self._build_gui(server)
@@ -180,9 +193,9 @@ class RobotApp:
     def _build_scene(self, server: viser.ViserServer) -> None:
         a = self._assembly
         self.layers = LayerRegistry(server.scene)
-        for layer in default_layers(
-            a.world, self._config.body, a.rig, extra=self._extra_layers or ()
-        ):
+        extra = stage_layers(self._config, a.rig, a.robot.pipeline.stage_names)
+        extra += list(self._extra_layers or ())
+        for layer in default_layers(a.world, self._config.body, a.rig, extra=extra):
             self.layers.add(layer)
         # Start the view behind and above the robot's start, looking at it.
         start = a.world.start if a.world is not None else SE2()
@@ -224,6 +237,8 @@ class RobotApp:
                 scale=self._config.server.image_scale,
                 jpeg_quality=self._config.server.jpeg_quality,
             )
+            # Panel layers (the disparity image) go right after the right image.
+            self.layers.attach_gui(gui, order=self.cameras.images["right"].order + 0.5)
         panel.dock_left()
         panel.set_width(CAMERA_PANEL_WIDTH)
         gui.main_panel.dock_right()
@@ -283,10 +298,15 @@ class RobotApp:
             self.stats.ticks += 1
             self.stats.last_seq = snap.seq
             drew = True
-        # Images go out at their own (lower) rate, whenever a new set is there.
-        if images and self.cameras.update(snap.frames):
-            self.stats.image_updates += 1
-            drew = True
+        # Images go out at their own (lower) rate, whenever a new set is there,
+        # with the visible panel layers' marks drawn on them.
+        if images:
+            if self.cameras.update(snap.frames, self.layers.annotators(snap)):
+                self.stats.image_updates += 1
+                drew = True
+            if self.layers.update_panels(snap):
+                self.stats.panel_updates += 1
+                drew = True
         if drew:
             ms = (time.perf_counter() - start) * 1000.0
             self.stats.total_ms += ms
@@ -295,7 +315,11 @@ class RobotApp:
 
     def _update_text(self, snap: Snapshot | None) -> None:
         assert self.status is not None and self.events is not None
-        text = status_markdown(snap, problem=self._problems())
+        progress = ""
+        if self.progress is not None and self.layers is not None:
+            frame = self.layers.last_frame
+            progress = self.progress.line(snap, frame.world_from_odom if frame else None)
+        text = status_markdown(snap, problem=self._problems(), progress=progress)
         if text != self._status_text:
             self.status.content = text
             self._status_text = text

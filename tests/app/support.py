@@ -35,6 +35,7 @@ from robot.core.config import Config
 from robot.core.geometry import SE2
 from robot.core.gridmap import GridMap
 from robot.runtime.build import Assembly
+from robot.runtime.pipeline import Pipeline
 from robot.runtime.robot import Robot
 from robot.sim.world import Box, Door, HomeBase, Person, Pillar, Surface, Wall, World
 from tests.fakes import FakeBase, FakeCameras
@@ -148,12 +149,25 @@ class FakeTruth:
         self.refills += 1
 
 
-def fake_assembly(config: Config, world: World | None = None, *, truth: bool = True) -> Assembly:
+def fake_assembly(
+    config: Config,
+    world: World | None = None,
+    *,
+    truth: bool = True,
+    pipeline: Pipeline | None = None,
+) -> Assembly:
     """A Robot on FakeBase/FakeCameras, with ``world`` (and fake truth) for display."""
     base = FakeBase(config)
     cameras = FakeCameras(config)
     sim_truth = FakeTruth(base, world.start) if (truth and world is not None) else None
-    robot = Robot(config, base, cameras, truth=sim_truth, tasks={"drive": _idle_task_factory})
+    robot = Robot(
+        config,
+        base,
+        cameras,
+        pipeline=pipeline,
+        truth=sim_truth,
+        tasks={"drive": _idle_task_factory},
+    )
     return Assembly(
         robot,
         config,
@@ -162,6 +176,22 @@ def fake_assembly(config: Config, world: World | None = None, *, truth: bool = T
         True,
         extras={"fake_base": base, "fake_truth": sim_truth},
     )
+
+
+class FakeStage:
+    """A pipeline stage whose output is ``make(frames, base)``: constructed
+    messages in the place of a real stage's."""
+
+    def __init__(self, name: str, make: Callable[[Any, Any], Any]) -> None:
+        self.name = name
+        self._make = make
+
+    def run(self, frames: Any, base: Any, t: float, layers: Any) -> Any:
+        del t, layers
+        return self._make(frames, base)
+
+    def reset(self) -> None:
+        pass
 
 
 def _idle_task_factory() -> Any:

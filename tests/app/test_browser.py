@@ -3,7 +3,10 @@
 An operator opens the page, enters the token, holds a drive button and an
 arrow key and sees the robot move in the runtime and on the page; a viewer
 in a second page has no drive controls and cannot drive, but its E-stop
-stops all motion.
+stops all motion. The operator starts the exploration and sees the stage
+layers (edge matches, wall model, free space, occupancy grid, radial map,
+commanded motion) in the 3D view, the disparity image beside the cameras
+and the exploration's progress in the status panel.
 
 Locally these tests skip when Chromium or playwright is missing; under CI
 (``CI=true``) they fail instead.
@@ -258,3 +261,77 @@ def test_viewer_cannot_drive_but_can_estop(operator, viewer, running) -> None:
     finally:
         if assembly.robot.latest().estop:
             release_estop(assembly)
+
+
+# A node "has content" when it and its parents are visible and something in it
+# would draw: instances of a batched mesh, segments of a line node, points of
+# a cloud, or a loaded texture larger than the 1x1 placeholder of an image.
+NODE_CONTENT_JS = """(names) => names.map((name) => {
+  const node = window.__viserMutable.nodeRefFromName[name];
+  if (!node) return [name, 'missing'];
+  for (let p = node; p; p = p.parent) if (!p.visible) return [name, 'hidden'];
+  let count = 0;
+  node.traverse((c) => {
+    const g = c.geometry, m = c.material;
+    if (c.isInstancedMesh) count += c.count;
+    else if (g && g.attributes && g.attributes.instanceStart)
+      count += g.attributes.instanceStart.count;
+    else if (c.isPoints && g) count += g.attributes.position.count;
+    else if (m && m.map && m.map.image && m.map.image.width > 1) count += 1;
+  });
+  return [name, count];
+})"""
+
+STAGE_NODES = {
+    "edges": ["/matches/content/pose/points"],
+    "walls": ["/wall_spines/content/lines", "/walls/content"],
+    "free_space": ["/view_free_space/content/outline", "/free_space/content/image"],
+    "grid": ["/occupancy/content/image", "/radial/content/pose/points"],
+}
+
+
+def test_operator_starts_exploration_and_sees_the_layers(operator, running) -> None:
+    app, assembly = running
+    page = operator
+    if "explore" not in assembly.robot.task_names:
+        pytest.skip("this robot has no exploration task (perception.edges.enabled is off)")
+    stages = set(assembly.robot.pipeline.stage_names)
+    expected = list(STAGE_NODES["edges"] + STAGE_NODES["walls"] + STAGE_NODES["free_space"])
+    if "grid" in stages:
+        expected += STAGE_NODES["grid"]
+    page.get_by_role("button", name="Start exploration").click(timeout=FIRST)
+    try:
+        wait_until(lambda: assembly.robot.latest().mode == "explore", what="the exploration")
+        # The progress and the planner's status line show in the status panel.
+        page.wait_for_function(
+            """() => { const t = document.body.innerText;
+                 return t.includes('Task status:')
+                        && /Exploration: [0-9.]+ m² explored, coverage/.test(t); }""",
+            timeout=FIRST,
+        )
+
+        def contents() -> dict[str, Any]:
+            return dict(page.evaluate(NODE_CONTENT_JS, expected + ["/plan/command/arc"]))
+
+        def all_drawn() -> bool:
+            found = contents()
+            return all(isinstance(found[n], int) and found[n] > 0 for n in expected)
+
+        try:
+            wait_until(all_drawn, timeout=60, what="the stage layers on the page")
+        except AssertionError:
+            raise AssertionError(f"stage layers on the page: {contents()}") from None
+        # While the robot turns or drives the commanded motion is drawn around it.
+        wait_until(
+            lambda: (n := contents()["/plan/command/arc"]) and isinstance(n, int) and n > 0,
+            timeout=30,
+            what="the commanded motion",
+        )
+        if "disparity" in stages:
+            page.get_by_text("Disparity (near red").wait_for(timeout=FIRST)
+        # (Switching layers off is covered without a browser in test_stage_layers.py.)
+    finally:
+        from robot.runtime.commands import StopTask
+
+        assembly.robot.commands.put(StopTask(), "test")
+        wait_until(lambda: assembly.robot.latest().mode != "explore", what="the task to stop")

@@ -78,10 +78,19 @@ def test_the_token_unlocks_controls_for_that_page_only(app) -> None:
         time.sleep(0.3)
         assert set(viewer.buttons()) == {ESTOP_LABEL, RELEASE_LABEL}
         assert len(app.access.granted_clients()) == 1
-        # The page also got the keyboard script, with its own buttons' ids.
-        html = [m for m in operator.gui.values() if m["type"] == "GuiHtmlMessage"]
+
+        # The page also got the keyboard script, with its own buttons' ids (the
+        # other HTML elements are the shared layer legends).
+        def scripts(page) -> list[dict]:
+            return [
+                m
+                for m in page.gui.values()
+                if m["type"] == "GuiHtmlMessage" and "data-drive-keys" in m["props"]["content"]
+            ]
+
+        html = scripts(operator)
         assert len(html) == 1 and buttons["Forward"] in html[0]["props"]["content"]
-        assert not [m for m in viewer.gui.values() if m["type"] == "GuiHtmlMessage"]
+        assert not scripts(viewer)
     finally:
         viewer.close()
         operator.close()

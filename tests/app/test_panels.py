@@ -84,3 +84,28 @@ def test_as_rgb_converts_grey_colour_and_missing_images() -> None:
     assert as_rgb(grey, (3, 4), 2.0, "x").shape == (6, 8, 3)
     with pytest.raises(ValueError, match="as_rgb"):
         as_rgb(np.zeros((3, 4, 2), np.uint8), (3, 4), 1.0, "x")
+
+
+def test_status_shows_the_task_status_and_exploration_progress(assembly) -> None:
+    snap = assembly.robot.tick(0.0)
+    exploring = dataclasses.replace(snap, mode="explore", task_status="moving to a *frontier*")
+    text = status_markdown(exploring, progress="12.3 m² explored, coverage 45.0 %")
+    assert "**Mode:** explore  \n" in text
+    assert "**Task status:** moving to a \\*frontier\\*" in text
+    assert "**Exploration:** 12.3 m² explored, coverage 45.0 %" in text
+    plain = status_markdown(snap)
+    assert "Task status" not in plain and "Exploration" not in plain
+
+
+def test_as_rgb_draws_annotations_on_a_copy_before_scaling() -> None:
+    colour = np.zeros((4, 6, 3), np.uint8)
+    seen: list[tuple[int, ...]] = []
+
+    def mark(img) -> None:
+        seen.append(img.shape)
+        img[1, 2] = (255, 0, 0)
+
+    out = as_rgb(colour, (4, 6), 2.0, "x", [mark])
+    assert seen == [(4, 6, 3)]  # drawn at the sensor's size
+    assert out.shape == (8, 12, 3) and out[2:4, 4:6, 0].max() > 0
+    assert not colour.any()  # the sensor image is untouched

@@ -59,3 +59,72 @@ def test_render_thread_draws_the_newest_snapshot(app, assembly) -> None:
     wait_until(lambda: app.cameras.updates >= 1, what="camera images")
     assert set(app.cameras.images) == {"ref", "right", "top", "colour", "tray"}
     assert app.stats.errors == 0
+
+
+def _stage_pipeline():
+    """Fake stages publishing constructed messages under the pipeline's layer names."""
+    from robot.runtime.pipeline import Pipeline
+    from tests.app import messages as msg
+    from tests.app.support import FakeStage
+
+    return Pipeline(
+        [
+            FakeStage("matches", lambda frames, base: msg.edge_matches(6, t=frames.t)),
+            FakeStage("walls", lambda frames, base: msg.wall_model(["wall", "door"], frames.t)),
+            FakeStage(
+                "free_space",
+                lambda frames, base: msg.free_space(
+                    (10, 10, 60, 90), t=frames.t, shape=(120, 160), origin=(-3.0, -3.0)
+                ),
+            ),
+            FakeStage("disparity", lambda frames, base: msg.disparity_image(frames.t)),
+            FakeStage("radial", lambda frames, base: msg.radial_map(20, frames.t)),
+            FakeStage("grid", lambda frames, base: msg.occupancy_grid(t=frames.t)),
+        ]
+    )
+
+
+def test_the_page_draws_every_stage_and_the_progress(config) -> None:
+    from app.panels import as_rgb
+    from tests.app.support import fake_assembly, small_world
+
+    assembly = fake_assembly(config, small_world(), pipeline=_stage_pipeline())
+    app = RobotApp(assembly, host="127.0.0.1", port=0, token=TOKEN)
+    app.start()
+    try:
+        app._stop.set()  # the test draws by hand (render_once) from here on
+        app._thread.join()
+        robot = assembly.robot
+        for k in range(12):
+            robot.commands.put(ManualDrive(0.5, 0.2))
+            robot.tick(k * 0.05)
+            app.render_once(images=True)
+        names = [layer.name for layer in app.layers]
+        for name in ("occupancy", "free_space", "walls", "matches", "radial", "plan"):
+            assert name in names
+            assert app.server.scene.get_handle_by_name(f"/{name}") is not None
+        for name in ("occupancy", "free_space", "view_free_space", "walls", "matches", "radial"):
+            assert app.layers[name].content.visible, name
+        # Progress: the free space's area and its share of the small world's floor.
+        text = app.status.content
+        assert "**Exploration:** 10.0 m² explored, coverage" in text
+        assert app.progress is not None and app.progress.reachable_m2 > 10.0
+        # The reference image carries the edge marks; the disparity image is shown.
+        snap = robot.latest()
+        plain = as_rgb(snap.frames.ref, (240, 320), config.server.image_scale, "x")
+        shown = app.cameras.images["ref"].image
+        assert shown.shape == plain.shape and np.any(shown != plain)
+        disparity = app.layers["disparity"]
+        assert disparity.updates >= 1 and app.stats.panel_updates >= 1
+        assert disparity.image.order > app.cameras.images["right"].order
+        assert disparity.image.order < app.cameras.images["top"].order
+        # Switching the overlay off sends the plain images again.
+        app.layers.checkboxes["edges_on_images"].value = False
+        robot.tick(12 * 0.05)
+        robot.tick(13 * 0.05)
+        app.render_once(images=True)
+        plain = as_rgb(robot.latest().frames.ref, (240, 320), config.server.image_scale, "x")
+        np.testing.assert_array_equal(app.cameras.images["ref"].image, plain)
+        assert app.stats.errors == 0
+    finally:
+        app.stop()
