@@ -43,24 +43,43 @@ def _parser() -> argparse.ArgumentParser:
         prog="launch.py", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
     p.add_argument("--config", help="config file (default: config.yaml beside launch.py)")
-    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
-                   help="override one config value, e.g. --set limits.max_speed=0.2")
-    p.add_argument("--world", help="world name (hallway, office, reception), world YAML or "
-                   "ROS map.yaml (sets sim.world)")
+    p.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override one config value, e.g. --set limits.max_speed=0.2",
+    )
+    p.add_argument(
+        "--world",
+        help="world name (hallway, office, reception), world YAML or ROS map.yaml (sets sim.world)",
+    )
     p.add_argument("--start", help="start pose X,Y,THETA_DEG in the world frame (sets sim.start)")
     p.add_argument("--seed", type=int, help="random seed of the run (sets sim.seed)")
     p.add_argument("--host", help="web server bind address (sets server.host)")
     p.add_argument("--port", type=int, help="web server port (sets server.port)")
-    p.add_argument("--base", choices=["sim", "create2", "create2-emulator"],
-                   help="which base drives the robot (sets base.kind)")
-    p.add_argument("--headless", action="store_true",
-                   help="run without the web server in simulated time and write a report")
-    p.add_argument("--task", choices=["drive", "explore", "idle"],
-                   help="task of a headless run (sets headless.task)")
+    p.add_argument(
+        "--base",
+        choices=["sim", "create2", "create2-emulator"],
+        help="which base drives the robot (sets base.kind)",
+    )
+    p.add_argument(
+        "--headless",
+        action="store_true",
+        help="run without the web server in simulated time and write a report",
+    )
+    p.add_argument(
+        "--task",
+        choices=["drive", "explore", "idle"],
+        help="task of a headless run (sets headless.task)",
+    )
     p.add_argument("--duration", type=float, help="simulated seconds of a headless run")
     p.add_argument("--report", help="write the headless run's JSON report to this file")
-    p.add_argument("--save-map", metavar="DIR",
-                   help="save the occupancy grid (ROS map_server format) at the end of a run")
+    p.add_argument(
+        "--save-map",
+        metavar="DIR",
+        help="save the occupancy grid (ROS map_server format) at the end of a run",
+    )
 
     sub = p.add_subparsers(dest="command")
     bench = sub.add_parser("bench", help="benchmarks against ground truth and references")
@@ -91,8 +110,11 @@ def _overrides(args: argparse.Namespace) -> dict[str, Any]:
         try:
             x, y, theta = (float(v) for v in parts)
         except ValueError:
-            raise ConfigError("command line", "--start",
-                              f"expected X,Y,THETA_DEG (three numbers), got {args.start!r}") from None
+            raise ConfigError(
+                "command line",
+                "--start",
+                f"expected X,Y,THETA_DEG (three numbers), got {args.start!r}",
+            ) from None
         if not all(math.isfinite(v) for v in (x, y, theta)):
             raise ConfigError("command line", "--start", f"values must be finite: {args.start!r}")
         out["sim.start"] = [x, y, theta]

@@ -52,8 +52,16 @@ class FakeBase:
         self.pose = self.pose @ SE2(v * dt, 0.0, cmd.w * dt)
         b = self._bumped()
         return BaseState(
-            t=t, odom=self.pose, v=v, w=cmd.w, bumpers=Bumpers(b, b), wheel_drop=False,
-            battery_mah=2000.0, capacity_mah=2696.0, voltage_mv=14800.0, mode="sim",
+            t=t,
+            odom=self.pose,
+            v=v,
+            w=cmd.w,
+            bumpers=Bumpers(b, b),
+            wheel_drop=False,
+            battery_mah=2000.0,
+            capacity_mah=2696.0,
+            voltage_mv=14800.0,
+            mode="sim",
             connected=self.connected,
         )
 

@@ -15,10 +15,23 @@ ALLOWED: dict[str, set[str]] = {
     "robot.perception": {"robot.core"},
     "robot.mapping": {"robot.core", "robot.perception"},
     "robot.planning": {"robot.core", "robot.perception", "robot.mapping"},
-    "robot.runtime": {"robot.core", "robot.sim", "robot.hardware", "robot.perception",
-                      "robot.mapping", "robot.planning"},
-    "robot.bench": {"robot.core", "robot.sim", "robot.perception", "robot.mapping",
-                    "robot.planning", "robot.runtime", "robot.hardware"},
+    "robot.runtime": {
+        "robot.core",
+        "robot.sim",
+        "robot.hardware",
+        "robot.perception",
+        "robot.mapping",
+        "robot.planning",
+    },
+    "robot.bench": {
+        "robot.core",
+        "robot.sim",
+        "robot.perception",
+        "robot.mapping",
+        "robot.planning",
+        "robot.runtime",
+        "robot.hardware",
+    },
 }
 
 

@@ -10,8 +10,20 @@ from launch import main
 
 def test_bench_sim_writes_figures(tmp_path: Path, capsys) -> None:
     out = tmp_path / "sim.json"
-    main(["bench", "sim", "--sets", "3", "--warmup", "1", "--headless-seconds", "2",
-          "--json", str(out)])
+    main(
+        [
+            "bench",
+            "sim",
+            "--sets",
+            "3",
+            "--warmup",
+            "1",
+            "--headless-seconds",
+            "2",
+            "--json",
+            str(out),
+        ]
+    )
     figures = json.loads(out.read_text())
     assert figures["sets"] == 3
     assert figures["parts"]["set"]["median_ms"] > 0

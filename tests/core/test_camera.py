@@ -42,11 +42,15 @@ def test_trinocular_geometry(config: Config) -> None:
     head = Rig.from_config(config.rig).stereo
     b = config.rig.stereo.baseline_right
     # The right camera sits b metres to the robot's right of the reference.
-    np.testing.assert_allclose(head.right.mount.position - head.reference.mount.position,
-                               [0.0, -b, 0.0], atol=1e-12)
+    np.testing.assert_allclose(
+        head.right.mount.position - head.reference.mount.position, [0.0, -b, 0.0], atol=1e-12
+    )
     assert head.top is not None
-    np.testing.assert_allclose(head.top.mount.position - head.reference.mount.position,
-                               [0.0, 0.0, config.rig.stereo.baseline_top], atol=1e-12)
+    np.testing.assert_allclose(
+        head.top.mount.position - head.reference.mount.position,
+        [0.0, 0.0, config.rig.stereo.baseline_top],
+        atol=1e-12,
+    )
     # A point 3 m ahead: its disparity is fx*b/Z in the right image and in the top image.
     p_robot = head.reference.to_robot([[0.2, 0.1, 3.0]])
     k = head.intrinsics
@@ -73,8 +77,11 @@ def test_mount_rotation_is_orthonormal(yaw_deg: float, pitch_deg: float) -> None
 
 
 def test_pitched_camera_horizon_moves_up() -> None:
-    m = MountedCamera("c", PinholeCamera(320, 240, 200, 200, 159.5, 119.5),
-                      CameraMount(0, 0, 1.2, 0, math.radians(10)))
+    m = MountedCamera(
+        "c",
+        PinholeCamera(320, 240, 200, 200, 159.5, 119.5),
+        CameraMount(0, 0, 1.2, 0, math.radians(10)),
+    )
     assert m.horizon_row() == pytest.approx(119.5 - 200 * math.tan(math.radians(10)))
     # A point on the horizon plane far ahead projects to the horizon row.
     uv, _ = m.intrinsics.project(m.from_robot([[100.0, 0.0, 1.2]]))
