@@ -4,7 +4,7 @@
     python launch.py                                  # web app, simulated hallway
     python launch.py --world office --port 8081       # another world
     python launch.py --headless --world hallway --duration 120 --seed 1 --report run.json
-    python launch.py bench sim|stereo|edges|create2 ...
+    python launch.py bench sim|stereo|edges|grid|explore|create2|calibration ...
     python launch.py calibrate --images DIR --board 9x6 --square 0.025 --out calib.yaml
     python launch.py base-check --port /dev/ttyUSB0 [--no-drive] [--json]
 
@@ -26,13 +26,15 @@ from robot.core.errors import ConfigError, RobotError
 
 
 def _bench_modules() -> dict[str, Any]:
-    from robot.bench import edges, sim_speed, stereo
+    from robot.bench import edges, explore, grid, sim_speed, stereo
     from robot.hardware import bench_calibration, bench_create2
 
     return {
         "sim": sim_speed,
         "stereo": stereo,
         "edges": edges,
+        "grid": grid,
+        "explore": explore,
         "create2": bench_create2,
         "calibration": bench_calibration,
     }

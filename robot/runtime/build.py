@@ -80,8 +80,15 @@ def build_pipeline(config: Config, rig: Rig) -> Pipeline:
     return Pipeline(make_stages(config, rig))
 
 
-def build(config: Config, *, world: World | None = None) -> Assembly:
-    """Build the robot that ``config`` describes."""
+def build(
+    config: Config, *, world: World | None = None, render_only_needed: bool = False
+) -> Assembly:
+    """Build the robot that ``config`` describes.
+
+    ``render_only_needed``: the simulator renders only the cameras the
+    enabled stages read (headless runs, where nobody looks at the other
+    images); the web app renders all of them.
+    """
     from robot.sim.worldfile import load_world
 
     rig = Rig.from_config(config.rig)
@@ -89,6 +96,8 @@ def build(config: Config, *, world: World | None = None) -> Assembly:
     rng_base, rng_cams, rng_tasks, _rng_stages = (np.random.default_rng(s) for s in seeds)
     kind = config.base.kind
     extras: dict[str, Any] = {}
+    pipeline = build_pipeline(config, rig)
+    sim_cameras_wanted = pipeline.cameras_needed if render_only_needed else None
 
     if world is None and (kind != "create2" or config.cameras.kind == "sim"):
         world = load_world(config.sim.world, start=_parse_start(config))
@@ -104,7 +113,14 @@ def build(config: Config, *, world: World | None = None) -> Assembly:
         assert world is not None
         sim_base = SimBase(config, world, rng_base)
         tray = Tray.full(rng_cams)
-        cameras = SimCameras(config, world, lambda: sim_base.true_pose, rng_cams, tray=tray)
+        cameras = SimCameras(
+            config,
+            world,
+            lambda: sim_base.true_pose,
+            rng_cams,
+            tray=tray,
+            cameras=sim_cameras_wanted,
+        )
         base = sim_base
         truth = _SimTruth(sim_base, cameras)
         extras.update(sim_base=sim_base, sim_cameras=cameras)
@@ -160,7 +176,7 @@ def build(config: Config, *, world: World | None = None) -> Assembly:
         config,
         base,
         cameras,
-        pipeline=build_pipeline(config, rig),
+        pipeline=pipeline,
         tasks=tasks,
         truth=truth,
     )

@@ -62,7 +62,7 @@ def run_headless(
         )
     task_name = task if task is not None else config.headless.task
     sim_seconds = duration if duration is not None else config.headless.duration
-    assembly = build(config)
+    assembly = build(config, render_only_needed=True)
     robot = assembly.robot
     robot.open(0.0)
     if task_name != "idle":

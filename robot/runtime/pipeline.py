@@ -21,6 +21,8 @@ class PipelineStage(Protocol):
 
     name: str
     """Layer name of the stage's output (e.g. 'edges', 'grid')."""
+    cameras: tuple[str, ...]
+    """Names of the cameras whose images the stage reads (see SensorFrames)."""
 
     def run(
         self, frames: SensorFrames, base: BaseState, t: float, layers: Mapping[str, Any]
@@ -55,6 +57,11 @@ class Pipeline:
     @staticmethod
     def empty() -> Pipeline:
         return Pipeline(())
+
+    @property
+    def cameras_needed(self) -> frozenset[str]:
+        """The cameras whose images the stages read."""
+        return frozenset(c for s in self._stages for c in s.cameras)
 
     @property
     def stage_names(self) -> tuple[str, ...]:

@@ -48,6 +48,7 @@ class EdgeStereoStage:
     """Sensor set -> 'matches' (EdgeMatches of the horizon line, robot frame)."""
 
     name = "matches"
+    cameras = ("ref", "right")
 
     def __init__(self, stereo: EdgeStereo) -> None:
         self.stereo = stereo
@@ -70,6 +71,7 @@ class WallStage:
     """
 
     name = "walls"
+    cameras: tuple[str, ...] = ()
 
     def __init__(self, mapper: WallMapper) -> None:
         self.mapper = mapper
@@ -91,6 +93,7 @@ class FreeSpaceStage:
     """
 
     name = "free_space"
+    cameras: tuple[str, ...] = ()
 
     def __init__(self, mapper: FreeSpaceMapper, config: Config, rig: Rig) -> None:
         self.mapper = mapper
@@ -146,6 +149,7 @@ class DenseStereoStage:
     """Sensor set -> 'disparity' (DisparityImage of the reference camera)."""
 
     name = "disparity"
+    cameras = ("ref", "right", "top")
 
     def __init__(self, stereo: DenseStereo) -> None:
         self.stereo = stereo
@@ -163,6 +167,7 @@ class RadialMapStage:
     """'disparity' -> 'radial' (RadialMap, robot frame)."""
 
     name = "radial"
+    cameras: tuple[str, ...] = ()
 
     def __init__(self, mapper: RadialMapper) -> None:
         self.mapper = mapper
@@ -185,6 +190,7 @@ class OccupancyStage:
     """
 
     name = "grid"
+    cameras: tuple[str, ...] = ()
 
     def __init__(self, mapper: OccupancyMapper) -> None:
         self.mapper = mapper
@@ -257,7 +263,7 @@ class ExploreTask:
             closed=closed,
         )
         self.last = step
-        return TaskOutput(step.command, step.status, step.done)
+        return TaskOutput(step.command, step.status, step.done, display=step)
 
 
 def explore_task(config: Config, rng: np.random.Generator) -> ExploreTask:

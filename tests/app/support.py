@@ -184,6 +184,7 @@ class FakeStage:
 
     def __init__(self, name: str, make: Callable[[Any, Any], Any]) -> None:
         self.name = name
+        self.cameras: tuple[str, ...] = ()
         self._make = make
 
     def run(self, frames: Any, base: Any, t: float, layers: Any) -> Any:

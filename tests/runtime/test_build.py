@@ -52,3 +52,22 @@ def test_emulated_create2_drives_the_simulated_body() -> None:
     assert body.pose.distance_to(start) >= 0.1, "the emulated base never moved the body"
     assert snap is not None and snap.base.mode in ("safe", "full", "passive")
     assert snap.base.odom.distance_to(start) > 0.05
+
+
+def test_headless_build_renders_only_the_cameras_the_stages_read() -> None:
+    edges_only = load_config(
+        overrides={"perception.edges.enabled": True, "perception.dense_stereo.enabled": False}
+    )
+    asm = build(edges_only, render_only_needed=True)
+    try:
+        assert asm.robot.pipeline.cameras_needed == {"ref", "right"}
+        assert asm.extras["sim_cameras"].cameras == {"ref", "right"}
+    finally:
+        asm.close()
+    dense = load_config(overrides={"perception.dense_stereo.enabled": True})
+    full = build(dense)
+    try:
+        assert "top" in full.robot.pipeline.cameras_needed
+        assert full.extras["sim_cameras"].cameras == {"ref", "right", "top", "colour", "tray"}
+    finally:
+        full.close()
