@@ -40,7 +40,9 @@ def build(cls: type[T], data: Any, source: str, prefix: str = "") -> T:
     if data is None:
         data = {}
     if not isinstance(data, Mapping):
-        raise ConfigError(source, prefix or "<top>", f"expected a mapping, got {_kind(data)}")
+        raise ConfigError(
+            source, prefix or "<top>", f"expected a mapping, got {describe_value(data)}"
+        )
     hints = get_type_hints(cls)
     fields = {f.name: f for f in dataclasses.fields(cls)}  # type: ignore[arg-type]
     for key in data:
@@ -89,7 +91,8 @@ def _join(prefix: str, name: str) -> str:
     return f"{prefix}.{name}" if prefix else name
 
 
-def _kind(value: Any) -> str:
+def describe_value(value: Any) -> str:
+    """What a parsed YAML value is, for error messages ("a string ('x')")."""
     if isinstance(value, bool):
         return f"a boolean ({value})"
     if isinstance(value, (int, float)):
@@ -100,6 +103,8 @@ def _kind(value: Any) -> str:
         return "a mapping"
     if isinstance(value, list):
         return f"a list of {len(value)}"
+    if value is None:
+        return "nothing (null)"
     return type(value).__name__
 
 
@@ -128,7 +133,7 @@ def _convert(tp: Any, value: Any, source: str, key: str) -> Any:
     if origin is tuple:
         args = get_args(tp)
         if not isinstance(value, (list, tuple)):
-            raise ConfigError(source, key, f"expected a list, got {_kind(value)}")
+            raise ConfigError(source, key, f"expected a list, got {describe_value(value)}")
         if len(args) == 2 and args[1] is Ellipsis:
             return tuple(_convert(args[0], v, source, f"{key}[{i}]") for i, v in enumerate(value))
         if len(value) != len(args):
@@ -139,21 +144,21 @@ def _convert(tp: Any, value: Any, source: str, key: str) -> Any:
         )
     if tp is bool:
         if not isinstance(value, bool):
-            raise ConfigError(source, key, f"expected true or false, got {_kind(value)}")
+            raise ConfigError(source, key, f"expected true or false, got {describe_value(value)}")
         return value
     if tp is int:
         if isinstance(value, bool) or not isinstance(value, int):
-            raise ConfigError(source, key, f"expected an integer, got {_kind(value)}")
+            raise ConfigError(source, key, f"expected an integer, got {describe_value(value)}")
         return value
     if tp is float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise ConfigError(source, key, f"expected a number, got {_kind(value)}")
+            raise ConfigError(source, key, f"expected a number, got {describe_value(value)}")
         if not math.isfinite(value):
             raise ConfigError(source, key, f"expected a finite number, got {value}")
         return float(value)
     if tp is str:
         if not isinstance(value, str):
-            raise ConfigError(source, key, f"expected a string, got {_kind(value)}")
+            raise ConfigError(source, key, f"expected a string, got {describe_value(value)}")
         return value
     raise ConfigError(source, key, f"unsupported config type {tp!r}")  # pragma: no cover
 

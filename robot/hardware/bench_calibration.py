@@ -13,7 +13,6 @@
 from __future__ import annotations
 
 import argparse
-import json
 import os
 from pathlib import Path
 
@@ -21,7 +20,7 @@ import cv2
 import numpy as np
 
 from robot.core.config import REPO_ROOT
-from robot.hardware.bench_create2 import Figure
+from robot.hardware.bench_report import Figure, Section, run_sections
 from robot.hardware.calibration import calibrate_stereo, euroc_camera_infos, rectified_row_errors
 from robot.hardware.camera_info import rectify_maps
 from robot.sim.chessboard import make_rig, render_chessboard_pairs
@@ -97,7 +96,7 @@ def bench_euroc(root: Path) -> list[Figure]:
 
 
 def run(args: argparse.Namespace) -> int:
-    sections = [
+    sections: list[Section] = [
         ("rendered, clean", lambda: bench_rendered(args.pairs, args.seed, 0.6, 2.0, "clean")),
         ("rendered, hard", lambda: bench_rendered(args.pairs, args.seed + 1, 1.2, 5.0, "hard")),
     ]
@@ -106,19 +105,4 @@ def run(args: argparse.Namespace) -> int:
         sections.append(("EuRoC V1_01", lambda: bench_euroc(euroc)))
     elif not args.json:
         print(f"(EuRoC data not found at {euroc}: skipped)")
-    figures: list[Figure] = []
-    for title, fn in sections:
-        if not args.json:
-            print(f"[{title}]", flush=True)
-        got = fn()
-        figures += got
-        if not args.json:
-            for f in got:
-                verdict = "" if f.ok is None else ("PASS" if f.ok else "FAIL")
-                print(f"  {f.name:42s} {f.value:12.4f} {f.unit:10s} {f.bar:12s} {verdict}")
-    failed = [f for f in figures if f.ok is False]
-    if args.json:
-        print(json.dumps([f.__dict__ for f in figures]))
-    else:
-        print("all bars met" if not failed else f"{len(failed)} bar(s) missed")
-    return 1 if failed else 0
+    return run_sections(sections, as_json=args.json, unit_width=10, bar_width=12)

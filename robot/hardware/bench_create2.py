@@ -21,31 +21,18 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import json
 import math
 import statistics
 import time
-from dataclasses import dataclass
 
 import numpy as np
 
 from robot.core.config import Config, load_config
 from robot.core.messages import VelocityCommand
 from robot.hardware import create2_protocol as oi
+from robot.hardware.bench_report import Figure, Section, run_sections
 from robot.hardware.create2 import Create2Base
 from robot.hardware.create2_emulator import Create2Emulator, EmulatedCreate2Base
-
-
-@dataclass(frozen=True)
-class Figure:
-    """One measured figure and its bar."""
-
-    name: str
-    value: float
-    unit: str
-    bar: str
-    ok: bool | None
-    """True/False against the bar; None for information only."""
 
 
 def add_args(parser: argparse.ArgumentParser) -> None:
@@ -280,8 +267,7 @@ def bench_parser(rng: np.random.Generator, frames: int = 20_000) -> list[Figure]
 def run(args: argparse.Namespace) -> int:
     cfg = load_config(getattr(args, "config", None))
     rng = np.random.default_rng(0)
-    figures: list[Figure] = []
-    sections = [
+    sections: list[Section] = [
         ("stream and garbage", lambda: bench_stream_and_garbage(cfg, args.seconds, rng)),
         ("corrupt frames", lambda: bench_corrupt(cfg)),
         ("odometry", lambda: bench_odometry(cfg)),
@@ -289,18 +275,4 @@ def run(args: argparse.Namespace) -> int:
         ("reconnect", lambda: bench_reconnect(cfg)),
         ("parser", lambda: bench_parser(rng)),
     ]
-    for title, fn in sections:
-        if not args.json:
-            print(f"[{title}]", flush=True)
-        got = fn()
-        figures += got
-        if not args.json:
-            for f in got:
-                verdict = "" if f.ok is None else ("PASS" if f.ok else "FAIL")
-                print(f"  {f.name:42s} {f.value:12.4f} {f.unit:16s} {f.bar:24s} {verdict}")
-    failed = [f for f in figures if f.ok is False]
-    if args.json:
-        print(json.dumps([f.__dict__ for f in figures]))
-    else:
-        print("all bars met" if not failed else f"{len(failed)} bar(s) missed")
-    return 1 if failed else 0
+    return run_sections(sections, as_json=args.json, unit_width=16, bar_width=24)

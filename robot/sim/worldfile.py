@@ -20,6 +20,7 @@ from typing import Any
 import numpy as np
 import yaml
 
+from robot.core.configtool import describe_value as _kind
 from robot.core.errors import WorldError
 from robot.core.geometry import SE2, points_in_polygon
 from robot.sim.body import Obstacles, segment_segment
@@ -202,22 +203,6 @@ def _read_yaml(path: Path, display: str) -> Any:
 
 
 # --------------------------------------------------------------------------- parser
-
-
-def _kind(value: Any) -> str:
-    if isinstance(value, bool):
-        return f"a boolean ({value})"
-    if isinstance(value, (int, float)):
-        return f"a number ({value})"
-    if isinstance(value, str):
-        return f"a string ({value!r})"
-    if isinstance(value, Mapping):
-        return "a mapping"
-    if isinstance(value, list):
-        return f"a list of {len(value)}"
-    if value is None:
-        return "nothing (null)"
-    return type(value).__name__
 
 
 class _Parser:
