@@ -176,7 +176,7 @@ perception:
     disparity_noise: 0.3      # px
     min_pixels: 4             # pixels that must agree on the nearest surface
     cluster_tolerance: 0.5    # px; the nearest cluster's median is the range
-    max_range: 6.0            # m (disparity 3.2 px with the default head)
+    max_range: 5.0            # m (disparity 3.8 px); the grid uses nothing farther
 
 mapping:
   walls:
@@ -230,11 +230,17 @@ mapping:
     other_merge_distance: 0.2 # m
     other_min_observations: 2
     max_others: 400
+    anchor_max_sigma: 0.05    # m: the start views' bearings re-measured by near matches
+    anchor_max_range: 8.0     # m from the start camera
+    anchor_window_deg: 1.0
+    anchor_min_pairs: 1
+    anchor_heading_sigma_deg: 1.5  # sim: up to 2.5 deg while turning in place
+    anchor_spacing: 0.2       # m of travel between measurements
   free_space:
     resolution: 0.05          # m per cell
     depth_sigmas: 2.0         # matches pulled this many depth sigmas nearer
     min_range: 0.3            # m from the camera
-    max_range: 8.0            # m; farther matches are pulled in
+    max_range: 3.5            # m; farther matches are pulled in (the floor bands verify this far)
     spike_depth: 0.5          # m behind both neighbours ...
     spike_angle_deg: 8.0      # ... within this bearing: a spike, cut back
     jump_ratio: 1.3           # far / near range of a depth jump
@@ -242,14 +248,19 @@ mapping:
     closed_similarity: 0.7    # ribbons alike in both images close the view (0..1)
     erosion_per_m: 0.0015     # m of motion uncertainty per m driven (vision-corrected)
     erosion_per_rad: 0.001    # m per rad turned (the visual compass)
-    low_band_ranges: [2.5]    # m: floor distance of each floor band ([] = none; +1.5 ms each)
+    low_band_ranges: [2.0, 3.0]  # m: floor distance of each floor band ([] = none; +1.5 ms each)
     low_min_height: 0.08      # m above the floor
-    low_join: 2.0             # m (a bench is one object)
-    low_radius: 0.1           # m
+    low_join: 2.0             # m (a bench is one object, when its ribbon looks alike)
+    low_narrow_gap: 0.6       # m: narrower gaps are joined whatever they look like
+    low_depth: 0.5            # m behind a low obstacle's face (a bench's depth)
+    low_horizon_gap: 0.3      # m nearer than the horizon's boundary (walls are the horizon's)
+    low_shadow_depth: 1.0     # m of earlier free space removed behind a low obstacle
+    low_radius: 0.075         # m (a doorway keeps its width for the robot)
     low_min_views: 3
     low_view_spacing: 0.15    # m (+ rad)
     carve_radius: 0.05        # m around a well localised match
     carve_max_sigma: 0.1      # m
+    carve_depth: 0.2          # m behind a well localised match (a wall's body)
     initial_size: 20.0        # m
     grow_margin: 5.0          # m
     max_size: 300.0           # m
@@ -275,12 +286,39 @@ mapping:
     occupied_threshold: 0.65  # p above: obstacle (ROS map_server default)
     free_threshold: 0.196     # p below: free (ROS map_server default)
     low_obstacle_height: 0.3  # m; free space only where the view reaches this low
+    wall_model_pose: true     # readings at the wall model's pose (heading corrected by walls)
+    scan_match:               # the grid's own localisation (robot.mapping.scan_match)
+      enabled: false          # off: on the simulator it drifts more than the wall model
+      max_range: 4.5          # m; farther points are too uncertain to pin the pose
+      stride: 2               # every 2nd column
+      map_sigma: 0.04         # m
+      min_seen: 3.0
+      min_hits: 3.0           # surfaces: cells where 3 obstacle points fell ...
+      min_hit_fraction: 0.4   # ... in 40% of the readings that saw them
+      max_distance: 0.5       # m
+      outlier: 0.1            # a point the grid cannot explain costs at most 2.3 nats
+      point_weight: 0.3
+      search_xy: 0.0          # m: heading only (sim: ~1 mm of position error per frame)
+      search_deg: 2.0         # sim: ~0.6 deg (1 sigma) of heading error per 3 cm driven
+      angle_step_deg: 0.25
+      iterations: 5
+      min_points: 20
+      min_inliers: 20
+      inlier_sigmas: 2.0
+      min_information: 2500.0 # 1/m^2: 2 cm standard error
+      min_gain: 0.0
+      odom_trans_noise: 0.01  # m after 1 m (sim: 0.01 per wheel)
+      odom_heading_noise_deg: 3.5  # after 1 m (sim: 0.01 per wheel, 0.235 m wheelbase)
+      odom_rot_noise_deg: 1.5 # after 1 rad turned
+      prior_floor_m: 0.0005
+      prior_floor_deg: 0.1
 
 planning:
   explore:
     max_step: 1.0             # m, longest move
     min_step: 0.3             # m
     step_gain: 1.5            # step = 1.5 x clearance (smaller near obstacles)
+    carrot_distance: 5.0      # m: moves aim at the path this far ahead (no zig-zag)
     margin: 0.03              # m beyond the body radius (free space keeps wall_margin too)
     margin_ramp: 0.3          # m
     plan_resolution: 0.1      # m (2 free-space cells)
@@ -289,9 +327,9 @@ planning:
     look_distance: 2.5        # m
     min_look_distance: 0.6    # m
     look_inside_deg: 25.0     # the frontier 20 deg inside the field of view
-    gain_radius: 1.0          # m
-    min_frontier: 0.5         # m (value: length x unknown fraction around)
-    max_frontier_gain: 5.0    # m
+    gain_radius: 1.5          # m: a frontier is worth the unknown area this near
+    min_frontier: 0.5         # m^2 of unknown area (a doorway into a room counts)
+    max_frontier_gain: 6.0    # m^2
     turn_cost_factor: 1.5
     time_offset: 10.0         # s
     choice_tolerance: 0.1
@@ -299,6 +337,7 @@ planning:
     visited_radius: 0.8       # m
     max_retries: 3
     give_up_time: 90.0        # s
+    extra_rounds: 1           # tries of the given-up targets before it is done
     settle_time: 2.0          # s (the wall model's start views)
     settle_timeout: 3.0       # s
     initial_scan_deg: 360.0

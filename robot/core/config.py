@@ -567,6 +567,29 @@ class WallModelConfig:
     """Views that must see an other object before it is reported (count)."""
     max_others: int = spec(ge=0)
     """Other objects kept (count; the least observed are dropped)."""
+    anchor_max_sigma: float = spec(ge=0.0, le=1.0)
+    """Heading anchor (the start views' bearings, exact because the start pose is):
+    later matches at most this uncertain (along their ray, m) are compared with
+    the edges of the last start view; 0 switches the anchor off ..."""
+    anchor_max_range: float = spec(gt=0.0, le=50.0)
+    """... when they lie within this distance of the start camera, m ..."""
+    anchor_window_deg: float = spec(gt=0.0, le=10.0)
+    """... and within this bearing (seen from the start camera) of a start edge of
+    the same sign and grey levels, unambiguously, degrees ..."""
+    anchor_min_pairs: int = spec(ge=1)
+    """... at least this many pairs in a view give one measurement of the model's
+    rotation about the start, which a scalar Kalman filter (prior: one view's
+    heading error, ``heading_meas_floor_deg``) turns into a rotation of the
+    model (spines, doors, objects, pose) about the start camera (count) ..."""
+    anchor_heading_sigma_deg: float = spec(gt=0.0, le=30.0)
+    """... counting the robot's heading error as this (the filter's own estimate is
+    optimistic while turning): a pair measures the model's rotation only as well
+    as this error times the match's distance from the robot over its distance
+    from the start camera allows; matches nearer the robot than half their range
+    from the start camera only, degrees (1 sigma) ..."""
+    anchor_spacing: float = spec(gt=0.0, le=10.0)
+    """... taking one measurement per this much travel (a standing robot repeats
+    its errors), m."""
 
 
 @dataclass(frozen=True)
@@ -605,7 +628,22 @@ class FreeSpaceConfig:
     low_min_height: float = spec(ge=0.0, le=2.0)
     """A floor-band match this high above the floor (at its lowest) is a low obstacle, m."""
     low_join: float = spec(ge=0.0, le=5.0)
-    """Neighbouring low obstacles closer than this are one object, m."""
+    """Neighbouring low obstacles closer than this are one object when the
+    ribbon between them looks alike in both images (a surface), m."""
+    low_narrow_gap: float = spec(ge=0.0, le=5.0)
+    """... and whatever the ribbon when closer than this (a gap the robot does
+    not fit through; wider ones, a doorway, stay open), m."""
+    low_depth: float = spec(ge=0.0, le=5.0)
+    """A low obstacle seen by its face is taken as this deep behind it (the
+    body the view cannot see), m."""
+    low_horizon_gap: float = spec(ge=0.0, le=10.0)
+    """A floor-band match is a low obstacle only this much nearer than the
+    view's boundary on its bearing (what the horizon rays pass over; the wall
+    the horizon band sees is the horizon's), m."""
+    low_shadow_depth: float = spec(ge=0.0, le=10.0)
+    """The floor behind a low obstacle is hidden from the view; a view whose
+    horizon rays pass over a known low obstacle also removes earlier free space
+    this far behind it (the object's unseen depth), m."""
     low_radius: float = spec(ge=0.0, le=1.0)
     """Low obstacles are kept out of the free space within this, m."""
     low_min_views: int = spec(ge=1, le=255)
@@ -617,6 +655,9 @@ class FreeSpaceConfig:
     """Free space within this of a well localised match is removed, m."""
     carve_max_sigma: float = spec(ge=0.0, le=5.0)
     """Matches with a depth uncertainty up to this carve the free space, m (1 sigma)."""
+    carve_depth: float = spec(ge=0.0, le=2.0)
+    """... and also along their rays this far behind them (the surface's solid
+    body: a wall's thickness), m."""
     initial_size: float = spec(gt=0.0, le=1000.0)
     """Side of the raster around the first view, m."""
     grow_margin: float = spec(gt=0.0, le=100.0)
@@ -626,8 +667,71 @@ class FreeSpaceConfig:
 
 
 @dataclass(frozen=True)
+class ScanMatchConfig:
+    """Localisation of the occupancy grid: each radial map matched against the grid
+    built so far (robot.mapping.scan_match), so the grid lives in the odometry frame
+    corrected for its drift."""
+
+    enabled: bool
+    """Match radial maps against the grid (false: the grid stays in the odometry frame)."""
+    max_range: float = spec(gt=0.0, le=50.0)
+    """Obstacle points farther than this from the camera are not matched, m (0..50)."""
+    stride: int = spec(ge=1, le=64)
+    """Every stride-th image column with an obstacle is matched (1..64)."""
+    map_sigma: float = spec(gt=0.0, le=1.0)
+    """Blur of the map's surfaces added to each point's range error, m (0..1, 1 sigma)."""
+    min_seen: float = spec(ge=0.0, le=1000.0)
+    """Only points falling in cells that at least this many readings saw are matched
+    (0..1000): structure just coming into view is not in the map's surfaces yet, and
+    would pull the pose back onto what was seen before."""
+    min_hits: float = spec(ge=1.0, le=1000.0)
+    """A cell is a surface points are matched to when at least this many obstacle
+    points of all readings so far fell in it (1..1000) ..."""
+    min_hit_fraction: float = spec(ge=0.0, le=1.0)
+    """... in at least this fraction of the readings that saw it (0..1)."""
+    max_distance: float = spec(gt=0.0, le=5.0)
+    """Distances to the nearest surface cell are capped here, m (0..5)."""
+    outlier: float = spec(gt=0.0, le=1.0)
+    """Likelihood floor of a point relative to a perfect hit (0..1): a point the grid
+    does not explain costs at most -log(outlier)."""
+    point_weight: float = spec(gt=0.0, le=1.0)
+    """Weight of one point's log likelihood (0..1): neighbouring columns see the same
+    surface with correlated errors, so each counts as a fraction of a reading."""
+    search_xy: float = spec(ge=0.0, le=2.0)
+    """Coarse search reaches this far in x and y around the prediction, m (0..2)."""
+    search_deg: float = spec(ge=0.0, le=45.0)
+    """Coarse search reaches this far in heading around the prediction, deg (0..45)."""
+    angle_step_deg: float = spec(gt=0.0, le=10.0)
+    """Heading step of the coarse search, deg (0..10)."""
+    iterations: int = spec(ge=0, le=50)
+    """Gauss-Newton refinement steps after the coarse search (0..50)."""
+    min_points: int = spec(ge=1, le=10000)
+    """Radial maps with fewer matchable points are not matched (count)."""
+    min_inliers: int = spec(ge=1, le=10000)
+    """A match needs this many points within inlier_sigmas of an occupied cell (count)."""
+    inlier_sigmas: float = spec(gt=0.0, le=10.0)
+    """A point this many of its sigmas from an occupied cell is an inlier (0..10)."""
+    min_information: float = spec(gt=0.0, le=1e9)
+    """The correction is applied only along pose directions the points pin down to at
+    least this information, 1/m^2 (heading scaled by 1 m; 2500 = 2 cm standard error)."""
+    min_gain: float = spec(ge=0.0, le=1000.0)
+    """A match must raise the points' log likelihood over the prediction's by this (nats)."""
+    odom_trans_noise: float = spec(ge=0.0, le=1.0)
+    """Odometry position error after 1 m of travel, m (grows with sqrt of the travel)."""
+    odom_heading_noise_deg: float = spec(ge=0.0, le=90.0)
+    """Odometry heading error after 1 m of travel, deg (grows with sqrt of the travel)."""
+    odom_rot_noise_deg: float = spec(ge=0.0, le=90.0)
+    """Odometry heading error after 1 rad turned, deg (grows with sqrt of the turn)."""
+    prior_floor_m: float = spec(gt=0.0, le=1.0)
+    """Smallest position uncertainty of the prediction, m."""
+    prior_floor_deg: float = spec(gt=0.0, le=45.0)
+    """Smallest heading uncertainty of the prediction, deg."""
+
+
+@dataclass(frozen=True)
 class OccupancyConfig:
-    """Occupancy grid from radial maps (Jose), log-odds form, odometry frame."""
+    """Occupancy grid from radial maps (Jose), log-odds form, grid frame (the odometry
+    frame corrected by the wall model's heading and/or scan matching)."""
 
     resolution: float = spec(gt=0.0, le=1.0)
     """Cell size, m (0..1; default 5 cm)."""
@@ -689,6 +793,11 @@ class OccupancyConfig:
     """Free space is claimed only where the stereo view reaches down to this height
     above the floor, m (0..2): nearer to the camera a level head looks over low
     obstacles (with the default head 0.3 m is seen from 0.76 m on)."""
+    wall_model_pose: bool
+    """Place readings at the wall model's pose (odometry with its heading corrected by
+    the walls) when the edge stages run, rather than at the raw odometry pose."""
+    scan_match: ScanMatchConfig
+    """Localisation of the grid by scan matching (its frame: odometry corrected)."""
 
 
 @dataclass(frozen=True)
@@ -711,6 +820,9 @@ class ExploreConfig:
     """Shortest step planned (unless the path ends sooner), m."""
     step_gain: float = spec(gt=0.0)
     """Step length per metre of clearance at the robot (smaller steps near obstacles)."""
+    carrot_distance: float = spec(ge=0.0, le=20.0)
+    """Each move heads for the path point this far along the path (or the
+    nearest farther than a step) when the straight step towards it is clear, m."""
     margin: float = spec(ge=0.0, le=1.0)
     """Clearance beyond the body radius a move keeps from anything not known free, m."""
     margin_ramp: float = spec(gt=0.0, le=5.0)
@@ -727,15 +839,15 @@ class ExploreConfig:
     min_look_distance: float = spec(ge=0.0, le=20.0)
     """... and from at least this far (the camera sees nothing nearer), m."""
     gain_radius: float = spec(gt=0.0, le=10.0)
-    """A frontier cell's value is the fraction of unknown cells within this of it;
-    a cluster's value is the sum over its cells times the cell size, m."""
+    """A frontier cluster's value is the unknown area within this of it (and
+    nearer to it than to another cluster), at most its length times this, m."""
     look_inside_deg: float = spec(ge=0.0, le=90.0)
     """At a target the robot turns until the frontier lies within this of its
     heading (the camera sees 45 degrees either side), degrees."""
     min_frontier: float = spec(ge=0.0)
-    """Frontier clusters of a smaller value are ignored, m."""
+    """Frontier clusters of a smaller value are ignored, m^2."""
     max_frontier_gain: float = spec(gt=0.0)
-    """A frontier's value counts up to this, m."""
+    """A frontier's value counts up to this, m^2."""
     turn_cost_factor: float = spec(ge=0.0, le=10.0)
     """Turning on the spot counts this many times its duration in a target's cost
     (a turn to look aside is usually followed by a turn back)."""
@@ -754,6 +866,10 @@ class ExploreConfig:
     """Targets tried in turn on one plan when the first step to the best one fails."""
     give_up_time: float = spec(gt=0.0)
     """A target not reached within this is given up, s."""
+    extra_rounds: int = spec(ge=0, le=100)
+    """When nothing is left but given-up targets and used viewpoints, they are
+    all tried again this many times (the free space has grown since) before
+    the exploration ends."""
     settle_time: float = spec(ge=0.0, le=60.0)
     """The robot stands still this long at the start (the wall model takes its
     reference from the first views), s."""

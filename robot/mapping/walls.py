@@ -26,6 +26,14 @@ Per stereo pair (:meth:`WallMapper.update`):
    (and simulator world) frame at the start, and the robot's pose in it is
    ``correction @ odom``. With ``heading_correction`` off the two frames
    are the same.
+   Heading anchor: the main direction comes from the start views only, and a
+   few tenths of a degree off it turns the whole model (and every pose
+   localised against it) about the start, by centimetres per metre. The
+   start pose is exact, so the bearings of the start views' edges are too:
+   the same edges seen later from nearer (precise depth) should appear from
+   the start camera at those bearings; the difference, in a scalar Kalman
+   filter, rotates the model (directions, spines, doors, objects, pose) back
+   about the start camera (:meth:`WallMapper._anchor_view`).
 4. Wall spines: unbounded vertical planes (lines seen from above) through
    the walls, along an axis. The wall ribbons of a view are grouped by axis,
    the side they are seen from and their offset; each group is an
@@ -39,11 +47,17 @@ Per stereo pair (:meth:`WallMapper.update`):
    apart, have edges of strong brightness difference, are dark inside and
    bright outside or the reverse, and lie on one spine (the paper's four
    rules); a closed one is also plain inside (few edges, little spread: a
-   poster of the same width is not a door). If the ribbons inside
+   poster of the same width is not a door). Once a spine's usual wall grey
+   level is known (the mode of its wall ribbons' grey levels by length), a
+   door's inside must differ from it by ``door_contrast``: the bright wall
+   between two dark doors is no door. If the ribbons inside
    look alike in both images it is a closed door, if they look very
    different (or the matches inside lie far behind the spine: a room seen
-   through the doorway) an open door, otherwise just a door. Doors are
-   merged by position along their spine; their kind is the majority vote.
+   through the doorway) an open door (unless more than
+   ``door_max_inner_edges`` matches inside lie on the spine: no opening,
+   just a door), otherwise just a door. Doors are merged by position along
+   their spine; their kind is the majority vote; doors on one spine do not
+   overlap (of two that do, the one seen in more views stays).
 6. Walls: each spine keeps a 1-D evidence raster along its direction
    (``bin_size``); wall ribbons vote for the bins they cover, doors cut
    their doorway out of it; runs of voted bins are the wall segments.
@@ -55,6 +69,7 @@ Angles are radians, lengths metres; the model frame is described above.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
 
@@ -69,6 +84,8 @@ from robot.perception.edge_stereo import EdgeMatches
 KINDS = ("wall", "closed_door", "open_door", "door", "other")
 """Names of the segment kinds, indexed by ``WallModel.segment_kind``."""
 WALL, CLOSED_DOOR, OPEN_DOOR, DOOR, OTHER = range(5)
+_GREY_BINS = 64
+"""Bins of a spine's wall grey-level histogram."""
 _DOOR_KINDS = (CLOSED_DOOR, OPEN_DOOR, DOOR)
 
 
@@ -171,7 +188,7 @@ def tentative_walls(
     sig = point_sigmas(matches, camera_xy, cfg)
     ray = _unit(p - camera_xy)
     vec = p[1:] - p[:-1]
-    length = np.linalg.norm(vec, axis=1)
+    length = _norm(vec)
     u = vec / np.maximum(length, 1e-9)[:, None]
     across_a = np.abs(ray[:-1, 0] * u[:, 1] - ray[:-1, 1] * u[:, 0]) * sig[:-1]
     across_b = np.abs(ray[1:, 0] * u[:, 1] - ray[1:, 1] * u[:, 0]) * sig[1:]
@@ -189,7 +206,7 @@ def tentative_walls(
 def _alike(matches: EdgeMatches, cfg: WallModelConfig) -> NDArray[np.bool_]:
     """Ribbons (N-1,) alike in both images and of a plausible wall length."""
     p = matches.points[:, :2]
-    length = np.linalg.norm(p[1:] - p[:-1], axis=1)
+    length = _norm(p[1:] - p[:-1])
     return (
         (matches.ribbon_similarity >= cfg.wall_similarity)
         & (length >= cfg.min_ribbon)
@@ -209,8 +226,13 @@ def point_sigmas(
     return matches.depth_sigma / np.maximum(ray[:, 0], 0.2)
 
 
+def _norm(v: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Lengths of the rows of ``v`` (..., 2)."""
+    return np.hypot(v[..., 0], v[..., 1])
+
+
 def _unit(v: NDArray[np.float64]) -> NDArray[np.float64]:
-    return v / np.maximum(np.linalg.norm(v, axis=1), 1e-9)[:, None]
+    return v / np.maximum(_norm(v), 1e-9)[:, None]
 
 
 def main_direction(
@@ -340,24 +362,25 @@ def door_candidates(
     on_spine: NDArray[np.intp],
     behind: NDArray[np.float64],
     cfg: WallModelConfig,
+    wall_grey: NDArray[np.float64] | None = None,
 ) -> list[DoorCandidate]:
     """Doors of one view by the paper's four rules, non-overlapping, best first.
 
     ``points`` are the matches in the model frame (N, 2); ``on_spine`` the
     spine each match lies on (N,) (-1 none); ``behind`` how far each match
     lies behind that spine as seen from the robot (N,), m (for open doors).
+    ``wall_grey`` (N,) is the usual grey level of the wall of each match's
+    spine (NaN unknown): where known, a door's inside is not that wall (it
+    differs by ``door_contrast``), so the bright wall between two dark doors
+    or cabinets is no door. An open door shows
+    what lies behind its wall: not more than ``door_max_inner_edges``
+    matches on the spine inside it.
     """
     n = len(matches)
     if n < 2:
         return []
-    span = cfg.door_max_span
-    ii, jj = [], []
-    for s in range(1, min(span, n - 1) + 1):
-        ii.append(np.arange(0, n - s))
-        jj.append(np.arange(s, n))
-    i = np.concatenate(ii)
-    j = np.concatenate(jj)
-    width = np.linalg.norm(points[j] - points[i], axis=1)
+    i, j = _index_pairs(n, cfg.door_max_span)
+    width = _norm(points[j] - points[i])
     ok = (width >= cfg.door_min_width) & (width <= cfg.door_max_width)
     ok &= (on_spine[i] >= 0) & (on_spine[i] == on_spine[j])
     ok &= (matches.depth_sigma[i] <= cfg.max_depth_sigma) & (
@@ -374,6 +397,10 @@ def door_candidates(
         (sign[i] > 0) & (sign[j] < 0) & (bright_inside >= cfg.door_contrast)
     )
     ok &= pattern
+    if wall_grey is not None:
+        wg = wall_grey[i]
+        inside = np.abs(0.5 * (in_l + in_r) - wg) >= cfg.door_contrast
+        ok &= ~np.isfinite(wg) | inside
     cand = np.flatnonzero(ok)
     if cand.shape[0] == 0:
         return []
@@ -388,7 +415,16 @@ def door_candidates(
         inner_sim = rib[a:b]
         inner_pts = np.arange(a + 1, b)
         far = inner_pts.shape[0] > 0 and bool(np.any(behind[inner_pts] > cfg.open_depth))
-        if far or float(inner_sim.min()) < cfg.open_similarity:
+        on_wall = np.count_nonzero(
+            (on_spine[inner_pts] == on_spine[a])
+            & (np.abs(behind[inner_pts]) <= cfg.door_spine_distance)
+        )
+        looks_open = far or float(inner_sim.min()) < cfg.open_similarity
+        if looks_open and not far and on_wall > cfg.door_max_inner_edges:
+            # Unlike in the two images, but a surface on the spine all across:
+            # no opening (a textured leaf), just a door.
+            kind = DOOR
+        elif looks_open:
             kind = OPEN_DOOR
         elif not _plain_inside(matches, a, b, cfg):
             continue  # a poster or a picture on the wall, not a door leaf
@@ -401,6 +437,17 @@ def door_candidates(
         taken[a : b + 1] = True
         out.append(DoorCandidate(a, b, kind, float(contrast[c])))
     return out
+
+
+@functools.lru_cache(maxsize=256)
+def _index_pairs(n: int, span: int) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
+    """Index pairs (i, j) with 1 <= j - i <= span below ``n``, by span (read only)."""
+    ii = [np.arange(0, n - s) for s in range(1, min(span, n - 1) + 1)]
+    jj = [np.arange(s, n) for s in range(1, min(span, n - 1) + 1)]
+    i, j = np.concatenate(ii), np.concatenate(jj)
+    i.flags.writeable = False
+    j.flags.writeable = False
+    return i, j
 
 
 def _plain_inside(matches: EdgeMatches, a: int, b: int, cfg: WallModelConfig) -> bool:
@@ -433,12 +480,48 @@ class _Spine:
     votes: NDArray[np.int32]
     extent: list[float]
     seen_frames: int = 0
+    version: int = 0
+    """Bumped whenever the votes change."""
+    voted_version: int = 0
+    """Bumped whenever the set of bins with ``min_wall_votes`` may change
+    (invalidates ``cache``)."""
+    cache: tuple[object, ...] | None = None
+    """Wall runs of the last message: (key, voted mask, run starts, run bounds)."""
+    grey_hist: NDArray[np.float64] = field(default_factory=lambda: np.zeros(_GREY_BINS))
+    """Length of the wall ribbons seen on the spine by their mean grey level
+    (reference image), in bins of 256 / _GREY_BINS grey levels, m."""
 
-    def vote(self, t0: float, t1: float, bin_size: float) -> None:
+    grey_mode: float | None = None
+    """Cached ``wall_grey`` (None: to compute)."""
+
+    def add_grey(self, grey: NDArray[np.float64], length: NDArray[np.float64]) -> None:
+        k = np.clip((grey * (_GREY_BINS / 256.0)).astype(np.intp), 0, _GREY_BINS - 1)
+        self.grey_hist += np.bincount(k, weights=length, minlength=_GREY_BINS)
+        self.grey_mode = None
+
+    def wall_grey(self, min_length: float) -> float:
+        """The usual grey level of the wall (the mode of its ribbons' grey levels,
+        by length), grey levels; NaN before ``min_length`` m of wall were seen."""
+        if self.grey_mode is None:
+            h = self.grey_hist
+            if float(h.sum()) < min_length:
+                self.grey_mode = math.nan
+            else:
+                smooth = np.convolve(h, (0.5, 1.0, 0.5), mode="same")
+                self.grey_mode = (int(np.argmax(smooth)) + 0.5) * (256.0 / _GREY_BINS)
+        return self.grey_mode
+
+    def vote(self, t0: float, t1: float, bin_size: float, threshold: int) -> None:
+        """One view's wall evidence over [t0, t1] (m along the spine); bins that
+        reach ``threshold`` votes change the wall runs."""
         a, b = (t0, t1) if t0 <= t1 else (t1, t0)
         k0, k1 = math.floor(a / bin_size), math.floor(b / bin_size)
         self._ensure(k0, k1)
-        self.votes[k0 - self.lo : k1 - self.lo + 1] += 1
+        span = self.votes[k0 - self.lo : k1 - self.lo + 1]
+        span += 1
+        self.version += 1
+        if np.any(span == threshold):
+            self.voted_version += 1
         self.extent[0] = min(self.extent[0], a)
         self.extent[1] = max(self.extent[1], b)
 
@@ -473,6 +556,10 @@ class _Spine:
         self._ensure(other.lo, other.lo + other.votes.shape[0] - 1)
         s = other.lo - self.lo
         self.votes[s : s + other.votes.shape[0]] += other.votes
+        self.voted_version += 1
+        self.version += 1
+        self.grey_hist += other.grey_hist
+        self.grey_mode = None
         self.extent = [min(self.extent[0], other.extent[0]), max(self.extent[1], other.extent[1])]
 
 
@@ -496,6 +583,12 @@ class _Door:
             if 2 * v[k] > self.n:
                 return k
         return DOOR
+
+
+_Association = tuple[
+    NDArray[np.intp], NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]
+]
+"""Matches on spines: (match indices, normals (M, 2), offsets (M,), variances (M,))."""
 
 
 @dataclass(frozen=True)
@@ -539,6 +632,17 @@ class WallMapper:
         self._cov = np.zeros((3, 3))
         self._start_var = 0.0
         self._direction: float | None = None
+        self._axes: list[tuple[NDArray[np.float64], NDArray[np.float64]]] = []
+        self._axes_f: list[tuple[tuple[float, float], tuple[float, float]]] = []
+        self._axis_angle: list[float] = []
+        self._axis_sign: list[int] = []
+        # Heading anchor: the last start view's edges (see _anchor_view).
+        self._anchor: tuple[NDArray[np.float64], ...] | None = None
+        self._anchor_cam = np.zeros(2)
+        self._start_view: tuple[NDArray[np.float64], tuple[NDArray[np.float64], ...]] | None = None
+        self._anchor_last: SE2 | None = None
+        self._anchor_var = math.radians(self.cfg.heading_meas_floor_deg) ** 2
+        self._anchor_turn = 0.0
         self._dir_sum = 0j
         self._dir_weight = 0.0
         self._dir_support = 0.0
@@ -630,11 +734,8 @@ class WallMapper:
         dxw, dyw = c * step.x - s * step.y, s * step.x + c * step.y
         f = np.array([[1.0, 0.0, -dyw], [0.0, 1.0, dxw], [0.0, 0.0, 1.0]])
         new = p @ step
-        ct, st = math.cos(new.theta), math.sin(new.theta)
-        rot = np.array([[ct, -st], [st, ct]])
-        q = np.zeros((3, 3))
-        q[:2, :2] = rot @ np.diag([cfg.odom_noise**2 * dist, cfg.odom_noise**2 * dist]) @ rot.T
-        q[2, 2] = var_h
+        # Equal noise along and across the motion: isotropic in any frame.
+        q = np.diag([cfg.odom_noise**2 * dist, cfg.odom_noise**2 * dist, var_h])
         self._cov = f @ self._cov @ f.T + q
         self._pose = new
 
@@ -657,7 +758,7 @@ class WallMapper:
             return None
         cam = self._cam
         p = matches.points[:, :2]
-        far = np.linalg.norm(p - cam, axis=1) >= cfg.compass_min_range
+        far = _norm(p - cam) >= cfg.compass_min_range
         if np.count_nonzero(far) < cfg.compass_min_edges:
             return None
         moved = step.apply(p[far]) - cam
@@ -692,37 +793,41 @@ class WallMapper:
     ) -> int:
         """Robust iterated update with scalar measurements.
 
-        ``h`` (M, 3) Jacobians, ``r`` (M,) variances and ``residual_fn(pose)``
-        the residuals (M,) at a pose. Tukey weights on the residuals normalised
-        by their predicted spread reject points that do not belong. Returns
-        the number of measurements that kept weight.
+        ``h`` (M, 3) Jacobians, ``r`` (M,) variances and ``residual_fn(x)``
+        the residuals (M,) at a pose ``x`` = (x, y, theta). Tukey weights on
+        the residuals normalised by their predicted spread reject points that
+        do not belong. Returns the number of measurements that kept weight.
         """
         assert self._pose is not None
         x0 = np.array(self._pose.as_tuple())
         p0 = self._cov + np.eye(3) * 1e-12
-        info0 = np.linalg.inv(p0)
-        spread = np.sqrt(r + np.einsum("ij,jk,ik->i", h, p0, h))
+        info0 = _inv3(p0)
+        spread4 = 4.685 * np.sqrt(r + np.sum((h @ p0) * h, axis=1))
+        prior = info0 @ x0
+        cap = 1.0 / math.radians(self.cfg.heading_meas_floor_deg) ** 2
         x = x0.copy()
         kept = 0
+        cov = p0
         for _ in range(3):
-            z = residual_fn(SE2(x[0], x[1], x[2]))  # type: ignore[operator]
-            u = z / (4.685 * spread)
-            w = np.where(np.abs(u) < 1.0, (1.0 - u**2) ** 2, 0.0) / r
+            z = residual_fn(x)  # type: ignore[operator]
+            u = z / spread4
+            w = np.maximum(1.0 - u * u, 0.0)
+            w *= w
+            w /= r
             kept = int(np.count_nonzero(w))
             if kept == 0:
                 return 0
-            meas = (h * w[:, None]).T @ h
+            hw = h * w[:, None]
+            meas = hw.T @ h
             # One view's errors are not independent (edges share the image,
             # spines their history): cap its heading information.
-            cap = 1.0 / math.radians(self.cfg.heading_meas_floor_deg) ** 2
             if meas[2, 2] > cap:
-                w = w * (cap / meas[2, 2])
-                meas = meas * (cap / meas[2, 2])
-            info = info0 + meas
-            cov = np.linalg.inv(info)
-            rhs = info0 @ x0 + (h * w[:, None]).T @ (h @ x - z)
-            x = cov @ rhs
-        self._pose = SE2(x[0], x[1], x[2])
+                scale = cap / meas[2, 2]
+                hw *= scale
+                meas *= scale
+            cov = _inv3(info0 + meas)
+            x = cov @ (prior + hw.T @ (h @ x - z))
+        self._pose = SE2(float(x[0]), float(x[1]), float(x[2]))
         self._cov = 0.5 * (cov + cov.T)
         return kept
 
@@ -745,28 +850,45 @@ class WallMapper:
         """
         assert self._pose is not None
         cfg = self.cfg
-        spines = [sp for sp in self._spines if self._credible(sp)]
-        if not spines:
+        spines = self._spine_table()
+        if spines is None:
             return 0
         tol = min(self._tol + 3.0 * math.sqrt(self._cov[2, 2]), 0.45 * self._period)
-        rng = np.linalg.norm(p_robot - self._cam, axis=1)
-        near = np.flatnonzero(rng <= cfg.localise_near)
-        candidates: list[NDArray[np.intp]] = []
+        rng = _norm(p_robot - self._cam)
+        near = rng <= cfg.localise_near
+        candidates: list[NDArray[np.bool_]] = []
         for axis in range(self._n_axes()):
             phi = self._direction_or_zero() + axis * 0.5 * math.pi
-            rib = np.flatnonzero(wall & (np.abs(_wrap_period(angle - phi, math.pi)) <= tol))
-            candidates.append(np.unique(np.concatenate([rib, rib + 1, near])))
+            rib = wall & (np.abs(_wrap_period(angle - phi, math.pi)) <= tol)
+            member = near.copy()
+            member[:-1] |= rib
+            member[1:] |= rib
+            candidates.append(member)
         prior_pose, prior_cov = self._pose, self._cov.copy()
         first = self._associate(p_robot, candidates, spines, sigma_r, ray_dir)
         if first is None or self._solve(p_robot, *first) < cfg.min_localise_points:
             self._pose, self._cov = prior_pose, prior_cov
             return 0
-        everyone = np.arange(p_robot.shape[0])
-        second = self._associate(p_robot, [everyone] * self._n_axes(), spines, sigma_r, ray_dir)
+        second = self._associate(p_robot, None, spines, sigma_r, ray_dir)
         self._pose, self._cov = prior_pose, prior_cov
         if second is None:
             return self._solve(p_robot, *first)
         return self._solve(p_robot, *second)
+
+    def _spine_table(
+        self,
+    ) -> tuple[NDArray[np.intp], NDArray[np.float64], NDArray[np.float64], NDArray[np.intp]] | None:
+        """The credible spines as arrays: axis, offset, variance and side (S,);
+        None without any."""
+        spines = [sp for sp in self._spines if self._credible(sp)]
+        if not spines:
+            return None
+        return (
+            np.array([sp.axis for sp in spines], dtype=np.intp),
+            np.array([sp.offset for sp in spines]),
+            np.array([sp.var for sp in spines]),
+            np.array([sp.side for sp in spines], dtype=np.intp),
+        )
 
     def _credible(self, sp: _Spine) -> bool:
         """A spine to localise against: seen in several views, with enough wall
@@ -781,48 +903,66 @@ class WallMapper:
     def _associate(
         self,
         p_robot: NDArray[np.float64],
-        candidates: list[NDArray[np.intp]],
-        spines: list[_Spine],
+        candidates: list[NDArray[np.bool_]] | None,
+        spines: tuple[NDArray[np.intp], NDArray[np.float64], NDArray[np.float64], NDArray[np.intp]],
         sigma_r: NDArray[np.float64],
         ray_dir: NDArray[np.float64],
-    ) -> tuple[NDArray[np.intp], NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    ) -> (
+        tuple[NDArray[np.intp], NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]
+        | None
+    ):
         """Nearest facing spine within the gate for each candidate of each axis:
-        (match indices, normals (M, 2), offsets, variances), or None if too few."""
+        (match indices, normals (M, 2), offsets, variances), or None if too few.
+        ``candidates`` masks (N,) per axis (None: every match); ``spines`` is
+        the table of :meth:`_spine_table`."""
         assert self._pose is not None
         cfg = self.cfg
-        q = self._pose.apply(p_robot)
-        cam_map = self._pose.apply(self._cam)
-        c, s = math.cos(self._pose.theta), math.sin(self._pose.theta)
-        rd = ray_dir @ np.array([[c, s], [-s, c]])
-        idx, normals, offsets, variances = [], [], [], []
-        for axis, pts in enumerate(candidates):
-            if pts.shape[0] == 0:
+        s_axis, s_off, s_var, s_side = spines
+        pose = self._pose
+        c, s = math.cos(pose.theta), math.sin(pose.theta)
+        rot = np.array([[c, s], [-s, c]])  # row vectors: robot -> model frame
+        q = p_robot @ rot
+        q[:, 0] += pose.x
+        q[:, 1] += pose.y
+        cam = self._cam @ rot + pose.translation
+        axes = self._n_axes()
+        nrm = np.array([self._axes[k][1] for k in range(axes)])  # (A, 2)
+        o = q @ nrm.T  # (N, A)
+        sig_n = np.hypot(sigma_r[:, None] * np.abs((ray_dir @ rot) @ nrm.T), cfg.point_sigma_floor)
+        # Pose uncertainty along each normal: h = (n, n x (q - t)), h P h^T.
+        cov = self._cov
+        lever = (q[:, 1] - pose.y)[:, None] * -nrm[None, :, 0] + (q[:, 0] - pose.x)[:, None] * nrm[
+            None, :, 1
+        ]
+        a0 = np.sum((nrm @ cov[:2, :2]) * nrm, axis=1)
+        a1 = 2.0 * (nrm @ cov[:2, 2])
+        spread = sig_n**2 + a0 + a1 * lever + cov[2, 2] * lever**2  # (N, A)
+        facing = (cam @ nrm.T)[s_axis] - s_off
+        usable = sig_n <= cfg.max_localise_sigma
+        idx, which, offsets, variances = [], [], [], []
+        for axis in range(axes):
+            cols = np.flatnonzero((s_axis == axis) & (facing * s_side > 0.0))
+            if cols.shape[0] == 0:
                 continue
-            _, nrm = self._axis_vectors(axis)
-            sig_n = np.hypot(sigma_r[pts] * np.abs(rd[pts] @ nrm), cfg.point_sigma_floor)
-            o = q[pts] @ nrm
-            spread = sig_n**2 + self._cov_n(nrm, q[pts])
-            best = np.full(pts.shape[0], math.inf)
-            choice = np.full(pts.shape[0], -1)
-            usable = sig_n <= cfg.max_localise_sigma
-            for k, sp in enumerate(spines):
-                if sp.axis != axis or (float(cam_map @ nrm) - sp.offset) * sp.side <= 0.0:
-                    continue
-                zs = np.abs(o - sp.offset) / np.sqrt(spread + sp.var)
-                better = usable & (zs < best) & (zs <= cfg.localise_gate)
-                best[better] = zs[better]
-                choice[better] = k
-            sel = np.flatnonzero(choice >= 0)
-            idx.append(pts[sel])
-            normals.append(np.broadcast_to(nrm, (sel.shape[0], 2)))
-            offsets.append(np.array([spines[int(k)].offset for k in choice[sel]]))
-            variances.append(sig_n[sel] ** 2 + np.array([spines[int(k)].var for k in choice[sel]]))
+            zs = np.abs(o[:, axis : axis + 1] - s_off[cols]) / np.sqrt(
+                spread[:, axis : axis + 1] + s_var[cols]
+            )
+            best = np.argmin(zs, axis=1)
+            ok = usable[:, axis] & (zs.min(axis=1) <= cfg.localise_gate)
+            if candidates is not None:
+                ok &= candidates[axis]
+            sel = np.flatnonzero(ok)
+            chosen = cols[best[sel]]
+            idx.append(sel)
+            which.append(np.full(sel.shape[0], axis))
+            offsets.append(s_off[chosen])
+            variances.append(sig_n[sel, axis] ** 2 + s_var[chosen])
         if not idx:
             return None
         ii = np.concatenate(idx)
         if ii.shape[0] < cfg.min_localise_points:
             return None
-        return ii, np.concatenate(normals), np.concatenate(offsets), np.concatenate(variances)
+        return ii, nrm[np.concatenate(which)], np.concatenate(offsets), np.concatenate(variances)
 
     def _solve(
         self,
@@ -835,27 +975,30 @@ class WallMapper:
         """Update the pose so that the matches ``ii`` lie on their spines."""
         assert self._pose is not None
         pr = p_robot[ii]
+        px, py = pr[:, 0], pr[:, 1]
+        nx, ny = nn[:, 0], nn[:, 1]
 
-        def residual(pose: SE2) -> NDArray[np.float64]:
-            return np.sum(nn * pose.apply(pr), axis=1) - oo
+        def residual(x: NDArray[np.float64]) -> NDArray[np.float64]:
+            c, s = math.cos(x[2]), math.sin(x[2])
+            return nx * (c * px - s * py + x[0]) + ny * (s * px + c * py + x[1]) - oo
 
         cc, ss = math.cos(self._pose.theta), math.sin(self._pose.theta)
-        rp = np.stack([cc * pr[:, 0] - ss * pr[:, 1], ss * pr[:, 0] + cc * pr[:, 1]], axis=1)
-        h = np.column_stack([nn[:, 0], nn[:, 1], nn[:, 0] * -rp[:, 1] + nn[:, 1] * rp[:, 0]])
+        h = np.empty((pr.shape[0], 3))
+        h[:, 0] = nx
+        h[:, 1] = ny
+        h[:, 2] = nx * -(ss * px + cc * py) + ny * (cc * px - ss * py)
         return self._apply_update(h, var, residual)
 
     def _cov_n(self, nrm: NDArray[np.float64], q: NDArray[np.float64]) -> NDArray[np.float64]:
         """Variance of each point's offset along ``nrm`` from the pose uncertainty (M,)."""
         assert self._pose is not None
         rel = q - self._pose.translation
-        h = np.column_stack(
-            [
-                np.full(q.shape[0], nrm[0]),
-                np.full(q.shape[0], nrm[1]),
-                nrm[0] * -rel[:, 1] + nrm[1] * rel[:, 0],
-            ]
-        )
-        return np.einsum("ij,jk,ik->i", h, self._cov, h)
+        # h = (n_x, n_y, n x rel): h P h^T expanded for the symmetric P.
+        c = self._cov
+        h2 = nrm[0] * -rel[:, 1] + nrm[1] * rel[:, 0]
+        a0 = float(nrm @ c[:2, :2] @ nrm)
+        a1 = 2.0 * float(nrm @ c[:2, 2])
+        return a0 + a1 * h2 + c[2, 2] * h2 * h2
 
     def _correct_heading(self, delta: float, var: float) -> None:
         """Heading update from a measured deviation ``delta`` of the wall lines (rad)."""
@@ -863,13 +1006,161 @@ class WallMapper:
         h = np.array([[0.0, 0.0, 1.0]])
         theta0 = self._pose.theta
 
-        def residual(pose: SE2) -> NDArray[np.float64]:
-            return np.array([delta + wrap_angle(pose.theta - theta0)])
+        def residual(x: NDArray[np.float64]) -> NDArray[np.float64]:
+            return np.array([delta + wrap_angle(float(x[2]) - theta0)])
 
         self._apply_update(h, np.array([var]), residual)
 
     def _direction_or_zero(self) -> float:
         return 0.0 if self._direction is None else self._direction
+
+    # ------------------------------------------------------------------ heading anchor
+
+    def _start_edges(self, matches: EdgeMatches, sigma_r: NDArray[np.float64]) -> None:
+        """Remember the edges of a start view (the pose is exact there): their
+        bearings from the camera, model frame, are the anchor of the model's
+        rotation. Occluding edges move with the viewpoint and are left out."""
+        assert self._pose is not None
+        keep = matches.occluding == 0
+        p = self._pose.apply(matches.points[keep, :2])
+        cam = self._pose.apply(self._cam)
+        v = p - cam
+        self._start_view = (
+            cam,
+            (
+                np.arctan2(v[:, 1], v[:, 0]),
+                _norm(v),
+                sigma_r[keep],
+                matches.sign[keep].copy(),
+                matches.grey_ref[keep].copy(),
+            ),
+        )
+
+    def _anchor_view(
+        self, matches: EdgeMatches, q: NDArray[np.float64], sigma_r: NDArray[np.float64]
+    ) -> None:
+        """Measure the model's rotation about the start camera with this view.
+
+        A precise match (``anchor_max_sigma``) within ``anchor_max_range`` of
+        the start camera should appear from there at the bearing (within
+        ``anchor_window_deg``) of a start edge of the same sign and grey
+        levels (``compass_grey_tolerance``), at a range within 3 sigma of that
+        edge's plus ``spine_separation``: the bearing differences, over the
+        pairs found unambiguously, measure how far the model has turned about
+        the start (a wall direction fixed a few tenths of a degree off turns
+        every later pose with it). The weighted mean of a view's pairs updates
+        a scalar Kalman filter of that rotation, one view per
+        ``anchor_spacing`` of travel; its estimate rotates the model back at
+        once.
+        """
+        cfg = self.cfg
+        if self._anchor is None or cfg.anchor_max_sigma <= 0.0:
+            return
+        beta0, r0, s0, sign0, grey0 = self._anchor
+        v = q - self._anchor_cam
+        rng = _norm(v)
+        assert self._pose is not None
+        from_robot = _norm(q - self._pose.translation)
+        ok = (sigma_r <= cfg.anchor_max_sigma) & (rng <= cfg.anchor_max_range)
+        ok &= from_robot <= 0.5 * rng
+        ok &= matches.occluding == 0
+        sel = np.flatnonzero(ok)
+        if sel.shape[0] < cfg.anchor_min_pairs or beta0.shape[0] == 0:
+            return
+        last = self._anchor_last
+        assert self._pose is not None
+        if last is not None and (
+            self._pose.distance_to(last) + abs(wrap_angle(self._pose.theta - last.theta))
+            < cfg.anchor_spacing
+        ):
+            return
+        beta = np.arctan2(v[sel, 1], v[sel, 0])
+        diff = _wrap_period(beta[:, None] - beta0[None, :], 2.0 * math.pi)  # (M, K)
+        grey = np.abs(matches.grey_ref[sel][:, None, :] - grey0[None, :, :]).sum(axis=2)
+        pair = (
+            (np.abs(diff) <= math.radians(cfg.anchor_window_deg))
+            & (matches.sign[sel][:, None] == sign0[None, :])
+            & (grey <= cfg.compass_grey_tolerance)
+            & (np.abs(rng[sel][:, None] - r0[None, :]) <= 3.0 * s0[None, :] + cfg.spine_separation)
+        )
+        one = pair.sum(axis=1) == 1
+        cols = np.argmax(pair, axis=1)
+        unique = one & (pair.sum(axis=0)[cols] == 1)
+        if np.count_nonzero(unique) < cfg.anchor_min_pairs:
+            return
+        rows = np.flatnonzero(unique)
+        eps = diff[rows, cols[unique]]
+        pts = sel[rows]
+        # Each pair's variance: the match's error and the pose's across the ray
+        # from the start camera, over its range from there.
+        u = v[pts] / rng[pts, None]
+        nrm = np.column_stack([-u[:, 1], u[:, 0]])
+        assert self._pose is not None
+        rel = q[pts] - self._pose.translation
+        h = np.column_stack([nrm, nrm[:, 0] * -rel[:, 1] + nrm[:, 1] * rel[:, 0]])
+        ray = q[pts] - self._pose.apply(self._cam)
+        across = np.abs(np.sum(ray * nrm, axis=1)) / np.maximum(_norm(ray), 1e-9)
+        # The robot's heading error (anchor_heading_sigma_deg) turns the match
+        # about the robot: near the start that is all a pair would measure.
+        floor_h = math.radians(cfg.anchor_heading_sigma_deg) ** 2 * np.sum(rel * rel, axis=1)
+        var = (
+            np.sum((h @ self._cov) * h, axis=1)
+            + floor_h
+            + (sigma_r[pts] * across) ** 2
+            + cfg.point_sigma_floor**2
+        ) / rng[pts] ** 2 + math.radians(cfg.compass_noise_deg) ** 2
+        med = float(np.median(eps))
+        # The view's pairs share its pose error: one measurement per view.
+        w = 1.0 / var
+        keep = np.abs(eps - med) <= 3.0 * np.sqrt(var)
+        if not np.any(keep):
+            return
+        mean = float(np.sum(w[keep] * eps[keep]) / np.sum(w[keep]))
+        var_v = float(np.min(var[keep]))
+        self._anchor_last = self._pose
+        # Scalar Kalman update of the model's remaining rotation (prior mean 0:
+        # each correction is applied at once), then rotate it away.
+        gain = self._anchor_var / (self._anchor_var + var_v)
+        turn = gain * mean
+        self._anchor_var *= 1.0 - gain
+        self._rotate_model(-turn, self._anchor_cam)
+        self._anchor_turn -= turn
+
+    def _rotate_model(self, angle: float, centre: NDArray[np.float64]) -> None:
+        """Rotate the whole model (wall directions, spines, doors, other
+        objects, the pose and its covariance) by ``angle`` (rad) about ``centre``
+        (model frame)."""
+        assert self._pose is not None and self._direction is not None
+        c, s = math.cos(angle), math.sin(angle)
+        rot = np.array([[c, -s], [s, c]])
+        old = self._axes
+        self._direction = self._direction + angle  # not wrapped: axes keep their index
+        self._set_axes()
+        cx, cy = float(centre[0]), float(centre[1])
+        for sp in self._spines:
+            d0, n0 = old[sp.axis]
+            d1, n1 = self._axes[sp.axis]
+            sp.offset += float(n1 @ centre - n0 @ centre)
+            shift = float(d1 @ centre - d0 @ centre)
+            sp.extent = [sp.extent[0] + shift, sp.extent[1] + shift]
+            sp.lo += int(round(shift / self.cfg.bin_size))
+            sp.voted_version += 1
+        for door in self._doors:
+            d0, _ = old[door.spine.axis]
+            d1, _ = self._axes[door.spine.axis]
+            shift = float(d1 @ centre - d0 @ centre)
+            door.t0 += shift
+            door.t1 += shift
+        if self._other_ends.shape[0]:
+            self._other_ends = (self._other_ends - centre) @ rot.T + centre
+        if self._view_walls.shape[0]:
+            self._view_walls = (self._view_walls - centre) @ rot.T + centre
+        p = self._pose
+        x, y = p.x - cx, p.y - cy
+        self._pose = SE2(cx + c * x - s * y, cy + s * x + c * y, p.theta + angle)
+        j = np.eye(3)
+        j[:2, :2] = rot
+        self._cov = j @ self._cov @ j.T
 
     # ------------------------------------------------------------------ one view
 
@@ -890,11 +1181,14 @@ class WallMapper:
             q = self._pose.apply(p_robot)
             a, b = q[:-1], q[1:]
             vec = b - a
-            return q, a, b, np.linalg.norm(vec, axis=1), np.arctan2(vec[:, 1], vec[:, 0])
+            return q, a, b, _norm(vec), np.arctan2(vec[:, 1], vec[:, 0])
 
         q, a, b, length, angle = geometry()
 
         # Main direction: fixed from the views taken before the robot has moved.
+        start = self._start_var <= math.radians(cfg.start_heading_sigma_deg) ** 2
+        if self._direction is None and start:
+            self._start_edges(matches, sigma_r)
         if self._direction is None and np.any(wall):
             self._learn_direction(wall, angle, length, sigma_angle, q, ray_dir, sigma_r)
         if self._direction is None:
@@ -933,15 +1227,18 @@ class WallMapper:
             if spine is None:
                 continue
             d, _ = self._axis_vectors(spine.axis)
+            spine.add_grey(matches.ribbon_grey_ref[g.ribbons], length[g.ribbons])
             for k in g.ribbons:
                 spine.support += float(length[k])
                 if precise[k] and precise[k + 1]:
-                    spine.vote(float(d @ a[k]), float(d @ b[k]), cfg.bin_size)
+                    spine.vote(float(d @ a[k]), float(d @ b[k]), cfg.bin_size, cfg.min_wall_votes)
             explained[g.ribbons] = True
         self._consolidate()
         self._assign_points(q, cam_map, on_spine, behind)
         self._observe_doors(matches, q, on_spine, behind)
         self._others_from(np.flatnonzero(wall & ~explained), a, b)
+        if cfg.heading_correction:
+            self._anchor_view(matches, q, sigma_r)
 
     def _learn_direction(
         self,
@@ -985,14 +1282,30 @@ class WallMapper:
         scale = 2.0 * math.pi / self._period
         phi = (math.atan2(self._dir_sum.imag, self._dir_sum.real) / scale) % self._period
         self._direction = float(phi)
+        self._set_axes()
+        if self._start_view is not None:
+            self._anchor_cam, self._anchor = self._start_view
+
+    def _set_axes(self) -> None:
+        """Axis vectors of the main direction (cached: used many times per view)."""
+        assert self._direction is not None
+        self._axes = [self._axis_vectors(k, self._direction) for k in range(2)]
+        self._axes_f = [
+            ((float(d[0]), float(d[1])), (float(n[0]), float(n[1]))) for d, n in self._axes
+        ]
+        # Reported directions lie in [0, pi): an axis turned past it (the
+        # anchor rotates the model) reports its offsets and sides flipped.
+        raw = [math.atan2(d[1], d[0]) for d, _ in self._axes]
+        self._axis_angle = [a % math.pi for a in raw]
+        self._axis_sign = [1 if 0.0 <= a < math.pi else -1 for a in raw]
 
     def _axis_vectors(
         self, axis: int, direction: float | None = None
     ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """Unit direction and normal (-sin, cos) of ``axis`` (0 main, 1 orthogonal)."""
-        base = self._direction if direction is None else direction
-        assert base is not None
-        phi = base + axis * 0.5 * math.pi
+        if direction is None:
+            return self._axes[axis]
+        phi = direction + axis * 0.5 * math.pi
         d = np.array([math.cos(phi), math.sin(phi)])
         return d, np.array([-d[1], d[0]])
 
@@ -1195,28 +1508,40 @@ class WallMapper:
         on_spine: NDArray[np.intp],
         behind: NDArray[np.float64],
     ) -> None:
-        """Nearest spine (within door_spine_distance, facing the camera) of each match."""
+        """Nearest spine (within door_spine_distance, facing the camera) of each
+        match, and how far behind the spines that face the camera the others
+        lie (seen through a gap), all spines at once."""
         cfg = self.cfg
-        best = np.full(q.shape[0], math.inf)
-        for k, sp in enumerate(self._spines):
-            if sp.support < cfg.min_spine_support:
-                continue
-            d, nrm = self._axis_vectors(sp.axis)
-            cam_side = float(cam_map @ nrm) - sp.offset
-            if cam_side * sp.side <= 0:
-                continue
-            signed = (q @ nrm - sp.offset) * sp.side  # > 0 towards the camera
-            t = q @ d
-            inside = (t >= sp.extent[0] - cfg.door_max_width) & (
-                t <= sp.extent[1] + cfg.door_max_width
-            )
-            dist = np.abs(signed)
-            near = inside & (dist <= cfg.door_spine_distance) & (dist < best)
-            on_spine[near] = k
-            best[near] = dist[near]
-            # Far behind the spine along the ray: seen through a gap in it.
-            far = inside & (signed < -cfg.door_spine_distance) & (on_spine < 0)
-            behind[far] = np.maximum(behind[far], -signed[far])
+        idx = [
+            k
+            for k, sp in enumerate(self._spines)
+            if sp.support >= cfg.min_spine_support
+            and (float(cam_map @ self._axes[sp.axis][1]) - sp.offset) * sp.side > 0
+        ]
+        if not idx or q.shape[0] == 0:
+            return
+        spines = [self._spines[k] for k in idx]
+        axis = np.array([sp.axis for sp in spines])
+        dirs = np.array([self._axes[a][0] for a in axis])  # (S, 2)
+        nrms = np.array([self._axes[a][1] for a in axis])
+        off = np.array([sp.offset for sp in spines])
+        side = np.array([sp.side for sp in spines], dtype=np.float64)
+        ext = np.array([sp.extent for sp in spines])
+        signed = (q @ nrms.T - off) * side  # (N, S), > 0 towards the camera
+        t = q @ dirs.T
+        inside = (t >= ext[:, 0] - cfg.door_max_width) & (t <= ext[:, 1] + cfg.door_max_width)
+        dist = np.abs(signed)
+        near = inside & (dist <= cfg.door_spine_distance)
+        masked = np.where(near, dist, math.inf)
+        best = np.argmin(masked, axis=1)  # the first of equals, as spine order
+        hit = np.isfinite(masked[np.arange(q.shape[0]), best])
+        on_spine[hit] = np.array(idx)[best[hit]]
+        # Far behind a spine along the ray: seen through a gap in it (unless a
+        # spine before it in the model's order holds the match).
+        held = np.logical_or.accumulate(near, axis=1)
+        far = inside & (signed < -cfg.door_spine_distance) & ~held
+        if np.any(far):
+            behind[:] = np.maximum(behind, np.max(np.where(far, -signed, 0.0), axis=1))
 
     def _observe_doors(
         self,
@@ -1226,7 +1551,10 @@ class WallMapper:
         behind: NDArray[np.float64],
     ) -> None:
         cfg = self.cfg
-        for c in door_candidates(matches, q, on_spine, behind, cfg):
+        grey = np.array([sp.wall_grey(cfg.min_spine_support) for sp in self._spines] + [math.nan])
+        wall_grey = grey[on_spine]  # -1 (no spine) reads the NaN at the end
+        seen = False
+        for c in door_candidates(matches, q, on_spine, behind, cfg, wall_grey):
             if self._image is not None and not (
                 self._reaches_floor(matches, c.i) and self._reaches_floor(matches, c.j)
             ):
@@ -1250,6 +1578,29 @@ class WallMapper:
             best.weight += w
             best.votes[c.kind] += 1
             best.n += 1
+            seen = True
+        if seen:
+            self._separate_doors()
+
+    def _separate_doors(self) -> None:
+        """Doors on one spine do not overlap: of two that do, the one seen in
+        more views stays (the other was a part of it, or of two doors and the
+        wall between them)."""
+        by_spine: dict[int, list[_Door]] = {}
+        for door in self._doors:
+            by_spine.setdefault(id(door.spine), []).append(door)
+        drop: set[int] = set()
+        for doors in by_spine.values():
+            if len(doors) < 2:
+                continue
+            doors.sort(key=lambda d: d.t0)
+            for a, b in zip(doors[:-1], doors[1:], strict=True):
+                if id(a) in drop or id(b) in drop:
+                    continue
+                if min(a.t1, b.t1) - max(a.t0, b.t0) > 0.0:
+                    drop.add(id(b) if (b.n, -b.t0) < (a.n, -a.t0) else id(a))
+        if drop:
+            self._doors = [d for d in self._doors if id(d) not in drop]
 
     def _reaches_floor(self, matches: EdgeMatches, k: int) -> bool:
         """The vertical edge of match ``k`` continues in the image between the
@@ -1284,8 +1635,8 @@ class WallMapper:
             pa, pb = a[k], b[k]
             ends = self._other_ends
             if ends.shape[0]:
-                near = (np.linalg.norm(ends[:, 0] - pa, axis=1) <= cfg.other_merge_distance) & (
-                    np.linalg.norm(ends[:, 1] - pb, axis=1) <= cfg.other_merge_distance
+                near = (_norm(ends[:, 0] - pa) <= cfg.other_merge_distance) & (
+                    _norm(ends[:, 1] - pb) <= cfg.other_merge_distance
                 )
                 hit = np.flatnonzero(near)
             else:
@@ -1312,53 +1663,72 @@ class WallMapper:
         assert self._pose is not None and self._odom is not None
         spines = [s for s in self._spines if self._credible(s)]
         index = {id(s): k for k, s in enumerate(spines)}
+        doors = [d for d in self._doors if d.n >= cfg.door_min_observations]
+        cuts: dict[int, list[tuple[int, int]]] = {}
+        for door in doors:
+            sp = door.spine
+            k0 = math.floor(door.t0 / cfg.bin_size) - sp.lo
+            k1 = math.floor(door.t1 / cfg.bin_size) - sp.lo
+            cuts.setdefault(id(sp), []).append((max(0, k0), max(0, k1 + 1)))
         sd, so, ss, se, sup, side = [], [], [], [], [], []
-        starts: list[NDArray[np.float64]] = []
-        ends: list[NDArray[np.float64]] = []
-        kinds: list[int] = []
-        on: list[int] = []
-        obs: list[int] = []
+        seg: list[NDArray[np.float64]] = []
+        kinds: list[NDArray[np.int8]] = []
+        on: list[NDArray[np.intp]] = []
+        obs: list[NDArray[np.int32]] = []
         for k, sp in enumerate(spines):
-            # Axis directions lie in [0, pi): offsets and sides need no flip.
-            d, nrm = self._axis_vectors(sp.axis)
-            sd.append(math.atan2(d[1], d[0]) % math.pi)
-            so.append(sp.offset)
+            sd.append(self._axis_angle[sp.axis])
+            flip = self._axis_sign[sp.axis]
+            so.append(flip * sp.offset)
             ss.append(math.sqrt(sp.var))
-            se.append(sp.extent)
+            se.append(sp.extent if flip > 0 else [-sp.extent[1], -sp.extent[0]])
             sup.append(sp.support)
-            side.append(sp.side)
-            base = nrm * sp.offset
-            cut = np.zeros(sp.votes.shape[0], dtype=bool)
-            for door in self._doors:
-                if door.spine is sp and door.n >= cfg.door_min_observations:
-                    k0 = math.floor(door.t0 / cfg.bin_size) - sp.lo
-                    k1 = math.floor(door.t1 / cfg.bin_size) - sp.lo
-                    cut[max(0, k0) : max(0, k1 + 1)] = True
-            voted = (sp.votes >= cfg.min_wall_votes) & ~cut
-            for r0, r1 in _runs(voted):
-                starts.append(base + d * ((sp.lo + r0) * cfg.bin_size))
-                ends.append(base + d * ((sp.lo + r1) * cfg.bin_size))
-                kinds.append(WALL)
-                on.append(k)
-                obs.append(int(sp.votes[r0:r1].max()))
-        for door in self._doors:
-            if door.n < cfg.door_min_observations or id(door.spine) not in index:
+            side.append(flip * sp.side)
+            ends, counts = self._wall_runs(sp, tuple(cuts.get(id(sp), ())))
+            if counts.shape[0]:
+                seg.append(ends)
+                kinds.append(np.full(counts.shape[0], WALL, dtype=np.int8))
+                on.append(np.full(counts.shape[0], k, dtype=np.intp))
+                obs.append(counts)
+        door_rows: list[tuple[float, float, float, float]] = []
+        door_kind, door_on, door_n = [], [], []
+        for door in doors:
+            k = index.get(id(door.spine))
+            if k is None:
                 continue
-            d, nrm = self._axis_vectors(door.spine.axis)
-            base = nrm * door.spine.offset
-            starts.append(base + d * door.t0)
-            ends.append(base + d * door.t1)
-            kinds.append(door.kind)
-            on.append(index[id(door.spine)])
-            obs.append(door.n)
-        for (oa, ob), n_obs in zip(self._other_ends, self._other_n, strict=True):
-            if n_obs < cfg.other_min_observations:
-                continue
-            starts.append(oa.copy())
-            ends.append(ob.copy())
-            kinds.append(OTHER)
-            on.append(-1)
-            obs.append(int(n_obs))
+            (dx, dy), (nx, ny) = self._axes_f[door.spine.axis]
+            off = door.spine.offset
+            door_rows.append(
+                (
+                    nx * off + dx * door.t0,
+                    ny * off + dy * door.t0,
+                    nx * off + dx * door.t1,
+                    ny * off + dy * door.t1,
+                )
+            )
+            door_kind.append(door.kind)
+            door_on.append(k)
+            door_n.append(door.n)
+        if door_rows:
+            seg.append(np.array(door_rows).reshape(-1, 2, 2))
+            kinds.append(np.array(door_kind, dtype=np.int8))
+            on.append(np.array(door_on, dtype=np.intp))
+            obs.append(np.array(door_n, dtype=np.int32))
+        keep = self._other_n >= cfg.other_min_observations
+        if np.any(keep):
+            seg.append(self._other_ends[keep])
+            kinds.append(np.full(int(np.count_nonzero(keep)), OTHER, dtype=np.int8))
+            on.append(np.full(int(np.count_nonzero(keep)), -1, dtype=np.intp))
+            obs.append(self._other_n[keep].astype(np.int32))
+        if seg:
+            ends_all = np.concatenate(seg)
+            kind_all = np.concatenate(kinds)
+            on_all = np.concatenate(on)
+            obs_all = np.concatenate(obs)
+        else:
+            ends_all = np.zeros((0, 2, 2))
+            kind_all = np.zeros(0, dtype=np.int8)
+            on_all = np.zeros(0, dtype=np.intp)
+            obs_all = np.zeros(0, dtype=np.int32)
         correction = self._pose @ self._odom.inverse()
         return WallModel(
             t=self._t,
@@ -1374,13 +1744,48 @@ class WallMapper:
             spine_extent=np.array(se, dtype=np.float64).reshape(-1, 2),
             spine_support=np.array(sup, dtype=np.float64),
             spine_side=np.array(side, dtype=np.int8),
-            segment_start=np.array(starts, dtype=np.float64).reshape(-1, 2),
-            segment_end=np.array(ends, dtype=np.float64).reshape(-1, 2),
-            segment_kind=np.array(kinds, dtype=np.int8),
-            segment_spine=np.array(on, dtype=np.intp),
-            segment_observations=np.array(obs, dtype=np.int32),
+            segment_start=ends_all[:, 0].copy(),
+            segment_end=ends_all[:, 1].copy(),
+            segment_kind=kind_all,
+            segment_spine=on_all,
+            segment_observations=obs_all,
             view_walls=self._view_walls.copy(),
         )
+
+    def _wall_runs(
+        self, sp: _Spine, cut: tuple[tuple[int, int], ...]
+    ) -> tuple[NDArray[np.float64], NDArray[np.int32]]:
+        """Wall segments of spine ``sp`` (W, 2, 2) and their most-voted bin's
+        count (W,): runs of voted bins outside the doorways ``cut`` (bin ranges).
+        Cached until the spine's votes or its doors change."""
+        cfg = self.cfg
+        key = (sp.voted_version, sp.lo, cut)
+        if sp.cache is None or sp.cache[0] != key:
+            voted = sp.votes >= cfg.min_wall_votes
+            for k0, k1 in cut:
+                voted[k0:k1] = False
+            r0, r1 = _run_bounds(voted)
+            t = np.stack([(sp.lo + r0) * cfg.bin_size, (sp.lo + r1) * cfg.bin_size], axis=1)
+            sp.cache = (key, voted, r0, t[:, :, None], None, None)
+        _, voted, r0, t, ends_key, ends = sp.cache[:6]
+        if r0.shape[0] == 0:
+            return np.zeros((0, 2, 2)), np.zeros(0, dtype=np.int32)
+        if ends_key != (sp.offset, sp.version):
+            d, nrm = self._axis_vectors(sp.axis)
+            # Between runs the masked votes are 0: each reduction sees its run only.
+            counts = np.maximum.reduceat(np.where(voted, sp.votes, 0), r0).astype(np.int32)
+            ends = (nrm * sp.offset + d * t, counts)
+            sp.cache = (key, voted, r0, t, (sp.offset, sp.version), ends)
+        ends, counts = ends
+        return ends, counts
+
+
+def _run_bounds(mask: NDArray[np.bool_]) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
+    """Starts and (exclusive) ends of the runs of True in ``mask``."""
+    m = np.zeros(mask.shape[0] + 2, dtype=np.int8)
+    m[1:-1] = mask
+    d = np.diff(m)
+    return np.flatnonzero(d == 1), np.flatnonzero(d == -1)
 
 
 def _runs(mask: NDArray[np.bool_]) -> list[tuple[int, int]]:
@@ -1392,6 +1797,20 @@ def _runs(mask: NDArray[np.bool_]) -> list[tuple[int, int]]:
     starts = np.flatnonzero(d == 1)
     ends = np.flatnonzero(d == -1)
     return list(zip(starts.tolist(), ends.tolist(), strict=True))
+
+
+def _inv3(m: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Inverse of a 3x3 matrix by cofactors (no LAPACK call overhead)."""
+    (a, b, c), (d, e, f), (g, h, i) = m.tolist()
+    co = np.array(
+        [
+            [e * i - f * h, c * h - b * i, b * f - c * e],
+            [f * g - d * i, a * i - c * g, c * d - a * f],
+            [d * h - e * g, b * g - a * h, a * e - b * d],
+        ]
+    )
+    det = a * co[0, 0] + b * co[1, 0] + c * co[2, 0]
+    return co / det
 
 
 def _check_config(cfg: WallModelConfig) -> None:

@@ -19,9 +19,13 @@ from robot.mapping.walls import (
     WALL,
     WallMapper,
     WallModel,
+    _Door,
+    _Spine,
+    door_candidates,
     main_direction,
     robust_line,
 )
+from robot.perception.edge_stereo import EdgeMatches
 from tests.mapping.support import image_order, make_matches, wall_points
 
 
@@ -51,6 +55,18 @@ def crossing_dissimilar(head: TrinocularHead, pts: np.ndarray) -> np.ndarray:
     return np.where(side[1:] == side[:-1], 0.9, 0.1)
 
 
+def shaded(matches: EdgeMatches) -> EdgeMatches:
+    """The matches with each ribbon's mean grey level that of the surface
+    between its edges (right of one, left of the next), as in an image."""
+    g = matches.grey_ref
+    grey = 0.5 * (g[:-1, 1] + g[1:, 0])
+    return dataclasses.replace(matches, ribbon_grey_ref=grey, ribbon_grey_right=grey.copy())
+
+
+def view(head: TrinocularHead, pts: np.ndarray, **kw: object) -> EdgeMatches:
+    return shaded(make_matches(head, pts, **kw))  # type: ignore[arg-type]
+
+
 def feed(
     mapper: WallMapper,
     head: TrinocularHead,
@@ -63,7 +79,7 @@ def feed(
     kw.setdefault("ribbon_similarity", crossing_dissimilar(head, pts))
     out = None
     for k in range(views):
-        out = mapper.update(make_matches(head, pts, t=t0 + 0.1 * k, **kw), odom, t0 + 0.1 * k)
+        out = mapper.update(view(head, pts, t=t0 + 0.1 * k, **kw), odom, t0 + 0.1 * k)
     assert out is not None
     return out
 
@@ -279,3 +295,194 @@ def test_empty_views_and_determinism(head, cfg) -> None:
             np.testing.assert_array_equal(va, vb)
         else:
             assert va == vb
+
+
+def left_wall_view(
+    head: TrinocularHead, pose: SE2, spans: list[tuple[float, float, float]], inner: float = 0.9
+) -> tuple[EdgeMatches, np.ndarray]:
+    """A view of the wall y = 2.4 from ``pose`` made of surfaces (x0, x1, grey),
+    left to right along x, each with a jamb edge at both ends and texture
+    edges inside; the ribbons between edges of one surface look alike (0.9),
+    those that straddle two surfaces ``inner``. Returns (matches, world points
+    in image order)."""
+    pts, grey = [], []
+    for x0, x1, g in spans:
+        xs = np.linspace(x0, x1, max(2, int(round((x1 - x0) / 0.3)) + 1))
+        for k, x in enumerate(xs):
+            pts.append((x, 2.4))
+            grey.append((g - 8.0, g) if k % 2 == 0 else (g, g - 8.0))
+    world = np.array(pts)
+    grey_a = np.array(grey)
+    # Jambs: the grey level changes from one surface to the next.
+    for m in range(1, world.shape[0]):
+        if abs(grey_a[m, 1] - grey_a[m - 1, 1]) > 20.0:
+            grey_a[m - 1, 1] = grey_a[m - 1, 0] + 8.0 if grey_a[m - 1, 0] < 250 else 255.0
+            grey_a[m, 0] = grey_a[m - 1, 1]
+    robot = pose.apply_inverse(world)
+    order = image_order(head, robot)
+    m = view(head, robot, grey=grey_a, ribbon_similarity=0.9)
+    return m, world[order]
+
+
+def test_the_wall_between_two_dark_objects_is_no_door(head, cfg) -> None:
+    # Bright wall, a dark cabinet 1.6 m wide (no door: too wide), 0.9 m of the
+    # bright wall, another dark cabinet, bright wall: by the four rules alone
+    # the 0.9 m of wall (bright inside, dark outside) is a door.
+    spans = [(2.9, 3.9, 190.0), (4.0, 5.6, 60.0), (5.7, 6.6, 190.0), (6.7, 8.3, 60.0)]
+    spans.append((8.4, 11.0, 190.0))
+    pose = SE2(1.5, 1.2, 0.0)
+    m, world = left_wall_view(head, pose, spans)
+    n = len(m)
+    on_spine = np.zeros(n, dtype=np.intp)
+    behind = np.zeros(n)
+    gap = np.array([6.15, 2.4])
+
+    def found(wall_grey: np.ndarray | None) -> bool:
+        doors = door_candidates(m, world, on_spine, behind, cfg, wall_grey)
+        centres = [0.5 * (world[c.i] + world[c.j]) for c in doors]
+        return any(np.linalg.norm(c - gap) < 0.2 for c in centres)
+
+    assert found(None)
+    assert not found(np.full(n, 190.0))  # the spine's wall is bright: its outside is not
+    assert found(np.full(n, np.nan))  # unknown wall grey: the four rules only
+
+
+def test_open_door_needs_an_opening(head, cfg) -> None:
+    # A bright doorway 1.2 m wide in a dark wall, its inner ribbons very
+    # different in the two images (open), with matches inside.
+    spans = [(2.9, 4.1, 80.0), (4.2, 5.4, 200.0), (5.5, 7.0, 80.0)]
+    m, world = left_wall_view(head, SE2(1.5, 1.2, 0.0), spans)
+    n = len(m)
+    inside = (world[:, 0] > 4.25) & (world[:, 0] < 5.35)
+    assert np.count_nonzero(inside) > cfg.door_max_inner_edges
+    rib = np.full(n - 1, 0.9)
+    rib[np.flatnonzero(inside[1:] | inside[:-1])] = 0.05
+    m = dataclasses.replace(m, ribbon_similarity=rib)
+    behind = np.zeros(n)
+    centre = np.array([4.8, 2.4])
+
+    def kinds(on_spine: np.ndarray, behind: np.ndarray) -> list[int]:
+        doors = door_candidates(m, world, on_spine, behind, cfg, None)
+        return [
+            c.kind for c in doors if np.linalg.norm(0.5 * (world[c.i] + world[c.j]) - centre) < 0.2
+        ]
+
+    # The matches inside lie on the wall's spine: no opening, just a door.
+    assert kinds(np.zeros(n, dtype=np.intp), behind) == [DOOR]
+    # They lie far behind it (a room seen through the doorway): an open door.
+    off = np.where(inside, -1, 0).astype(np.intp)
+    far = np.where(inside, 1.5, 0.0)
+    assert kinds(off, far) == [OPEN_DOOR]
+
+
+def test_spine_wall_grey_is_the_mode_by_length(head, cfg) -> None:
+    mapper = WallMapper(cfg, head)
+    pose = SE2(1.5, 1.2, 0.0)
+    spans = [(2.9, 4.1, 190.0), (4.2, 5.1, 60.0), (5.2, 9.0, 190.0)]
+    out = None
+    for k in range(cfg.start_views + cfg.min_spine_views + 1):
+        m, _ = left_wall_view(head, pose, spans)
+        right = view(head, pose.apply_inverse(wall_points(0.0, 3.0, 8.0, 0.4)))
+        both = _join(m, right, head)
+        out = mapper.update(both, pose, 0.1 * k)
+    assert out is not None
+    left = [sp for sp in mapper._spines if abs(sp.offset) > 1.0 or sp.side < 0]
+    greys = sorted(sp.wall_grey(cfg.min_spine_support) for sp in mapper._spines)
+    assert any(abs(g - 190.0) <= 8.0 for g in greys), greys
+    assert left
+    # The dark door is found (its outside is the bright wall) and is one door.
+    centres, _ = out.doors()
+    assert np.count_nonzero(np.linalg.norm(centres - np.array([4.65, 2.4]), axis=1) < 0.2) == 1
+
+
+def _join(a: EdgeMatches, b: EdgeMatches, head: TrinocularHead) -> EdgeMatches:
+    """Two views' matches as one (rebuilt in image order; ribbons between the
+    two sets differ)."""
+    pts = np.concatenate([a.points[:, :2], b.points[:, :2]])
+    grey = np.concatenate([a.grey_ref, b.grey_ref])
+    order = image_order(head, pts)
+    rib = np.full(pts.shape[0] - 1, 0.9)
+    ra, rb = a.ribbon_similarity, b.ribbon_similarity
+    src = np.concatenate([np.zeros(len(a), int), np.ones(len(b), int)])[order]
+    # Keep each set's own similarities where neighbours come from the same set.
+    sims = {0: list(ra), 1: list(rb)}
+    for k in range(pts.shape[0] - 1):
+        rib[k] = sims[src[k]].pop(0) if src[k] == src[k + 1] and sims[src[k]] else 0.1
+    return view(head, pts, grey=grey, ribbon_similarity=rib)
+
+
+def test_overlapping_doors_keep_the_most_observed(head, cfg) -> None:
+    mapper = WallMapper(cfg, head)
+    sp = _Spine(0, 1, 2.4, 1.0, 0.0, 5.0, 0, np.zeros(0, np.int32), [0.0, 10.0])
+    a = _Door(sp, 4.2, 5.1, 3.0, n=12)
+    b = _Door(sp, 4.9, 5.8, 3.0, n=3)  # overlaps a
+    c = _Door(sp, 6.0, 6.9, 3.0, n=2)  # next to a, apart
+    mapper._spines = [sp]
+    mapper._doors = [b, a, c]
+    mapper._separate_doors()
+    assert mapper._doors == [a, c]
+
+
+@pytest.mark.parametrize("degrees", [0.7, -0.7, 90.4])
+def test_rotating_the_model_keeps_it_consistent(head, cfg, degrees) -> None:
+    # Either way round an axis passes 0 or 180 degrees: the message still
+    # reports directions in [0, 180) with offsets and extents to match.
+    mapper = WallMapper(cfg, head)
+    start = SE2(1.5, 1.2, 0.0)
+    feed(mapper, head, hallway_points(start), start, cfg.start_views + cfg.min_spine_views + 1)
+    before = mapper._message()
+    centre = np.array([1.65, 1.26])
+    angle = math.radians(degrees)
+    mapper._rotate_model(angle, centre)
+    after = mapper._message()
+    rot = SE2(0.0, 0.0, angle)
+
+    def turned(p: np.ndarray) -> np.ndarray:
+        return rot.apply(p - centre) + centre
+
+    assert np.all((after.spine_direction >= 0.0) & (after.spine_direction < math.pi))
+
+    def ends(e: np.ndarray) -> np.ndarray:  # each spine's two ends, in a fixed order
+        return np.sort(np.round(e, 9).view([("x", float), ("y", float)]), axis=1).view(float)
+
+    np.testing.assert_allclose(
+        ends(after.spine_endpoints()), ends(turned(before.spine_endpoints())), atol=1e-8
+    )
+    assert after.pose.distance_to(SE2(*turned(before.pose.translation), 0.0)) < 1e-9
+    assert math.remainder(
+        after.pose.theta - before.pose.theta - angle, 2 * math.pi
+    ) == pytest.approx(0.0)
+    # The robot's view still lies on the model: correction @ odom is the pose.
+    assert (after.correction @ start).distance_to(after.pose) < 1e-9
+
+
+def test_heading_anchor_turns_a_rotated_model_back(head, cfg) -> None:
+    """The start views' bearings are exact: a model turned 0.5 degrees about
+    the start (as a wall direction fixed slightly off turns it) is turned back
+    by the bearings of the same edges seen later from nearer."""
+    mapper = WallMapper(cfg, head)
+    world = np.concatenate([wall_points(2.4, 2.0, 9.0, 0.45), wall_points(0.0, 2.15, 9.0, 0.45)])
+    # Grey levels belong to the surfaces (the same in every view).
+    grey = np.where((np.arange(world.shape[0]) % 3)[:, None] == 0, [70.0, 170.0], [170.0, 90.0])
+
+    def look(pose: SE2) -> EdgeMatches:
+        ahead = pose.apply_inverse(world)
+        rel = world - pose.translation
+        keep = (ahead[:, 0] > 0.4) & (np.abs(np.arctan2(ahead[:, 1], ahead[:, 0])) < 0.7)
+        keep &= np.linalg.norm(rel, axis=1) < 7.0
+        pts = ahead[keep]
+        return view(head, pts, grey=grey[keep], ribbon_similarity=crossing_dissimilar(head, pts))
+
+    pose = SE2(1.5, 1.2, 0.0)
+    for k in range(cfg.start_views + cfg.min_spine_views + 1):
+        mapper.update(look(pose), pose, 0.1 * k)
+    assert mapper.ready
+    phi0 = mapper._direction
+    mapper._rotate_model(math.radians(0.5), mapper._anchor_cam)
+    t = 10.0
+    for k in range(1, 26):
+        pose = SE2(1.5 + 0.2 * k, 1.2, 0.0)
+        out = mapper.update(look(pose), pose, t + 0.1 * k)
+    left = math.degrees(mapper._direction - phi0)
+    assert abs(left) < 0.15, left
+    assert out.pose.distance_to(pose) < 0.03
