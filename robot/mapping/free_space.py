@@ -34,14 +34,29 @@ uncertainty accumulated since it was last seen. Matches seen again carve
 their surroundings out of the free space (a later view corrects an earlier
 wrong one).
 
+Every well localised match also clears the free space ``carve_depth`` behind
+it along its ray: behind a seen surface lies its solid body (a wall's
+thickness), not the free space an earlier view from a less well known pose
+may have put there.
+
 Low furniture (tables, chairs, benches) stands below the horizon band and
 does not stop the horizon rays. A second band of the same edge stereo, lower
 in the image (:func:`floor_band_matches`: it looks at the floor
 ``low_band_ranges`` ahead), sees what stands on the floor nearer than that;
-its matches higher than ``low_min_height`` above the floor
-(:func:`low_obstacles`) and the ribbons between neighbouring ones are low
-obstacles; a cell hit in ``low_min_views`` views (a mismatch rarely repeats)
-is marked ``LOW`` and kept out of the merged free space from then on.
+its well localised matches higher than ``low_min_height`` above the floor
+(:func:`low_obstacles`) are low obstacles, and so are the ribbons between
+neighbouring ones that are too narrow for the robot or look alike in both
+images (a doorway between two jambs stays open). Those not clearly nearer
+than the view's boundary on their bearing are dropped
+(:func:`_under_horizon`: a wall's foot is the horizon's, and a doorway keeps
+its width). A cell hit in ``low_min_views`` views (a mismatch rarely
+repeats) is marked ``LOW`` and kept out of the merged free space from then
+on; a solid ribbon's object is taken as ``low_depth`` deep behind its face.
+The floor behind a low obstacle is hidden from the view (the horizon rays
+pass over it, nothing sees the floor there): it is not added, and a view
+over a known low obstacle removes earlier free space up to
+``low_shadow_depth`` behind it (what a view from afar, before the obstacle
+was known, freed).
 
 The raster also keeps, for the planner, what has ever been seen (``SEEN``:
 free in some view, not eroded) and the solid evidence (``OBSTACLE``: the
@@ -82,6 +97,8 @@ for good: the horizon rays pass over it)."""
 
 _SHIFT = 4
 """Fractional bits of the vertices given to cv2.fillPoly (1/16 cell)."""
+_SHADOW_BINS = 4096
+"""Bearing bins of the shadows behind low obstacles (0.09 degrees each)."""
 
 
 # --------------------------------------------------------------------------- message
@@ -300,11 +317,13 @@ def low_obstacles(
     A match at depth Z in band ``row`` lies at height
     ``z_cam - (row - cy) * Z / fy``; with its depth ``depth_sigmas``
     sigmas larger (the lowest it can be) it must still be ``low_min_height``
-    above the floor. Returns the obstacle points (M, 2) and, for the M-1
-    consecutive pairs, whether the ribbon between them is solid too (both
-    obstacles, neighbours, closer than ``low_join``; beyond half of it the
-    ribbon must also look alike in both images: a surface, not the floor
-    between two objects).
+    above the floor, and its depth sigma at most ``carve_max_sigma``.
+    Returns the obstacle points (M, 2) and, for the M-1 consecutive pairs,
+    whether the ribbon between them is solid too (both obstacles, neighbours,
+    and either closer than ``low_narrow_gap``, a gap the robot does not fit
+    through, or closer than ``low_join`` with a ribbon alike in both images: a
+    surface, not the floor between two objects nor a doorway between its
+    jambs).
     """
     if len(matches) == 0:
         return np.zeros((0, 2)), np.zeros(0, dtype=bool)
@@ -313,15 +332,63 @@ def low_obstacles(
     drop = (row - k.cy) / k.fy
     z_low = matches.depth + cfg.depth_sigmas * matches.depth_sigma
     height = cam.mount.z - drop * z_low
-    above = height >= cfg.low_min_height
+    # Only well localised matches: a scattered one marks cells a doorway needs.
+    above = (height >= cfg.low_min_height) & (matches.depth_sigma <= cfg.carve_max_sigma)
     idx = np.flatnonzero(above)
     pts = matches.points[idx, :2]
     if idx.shape[0] < 2:
         return pts, np.zeros(max(0, idx.shape[0] - 1), dtype=bool)
     gap = np.linalg.norm(pts[1:] - pts[:-1], axis=1)
     alike = matches.ribbon_similarity[idx[:-1]] >= cfg.closed_similarity
-    joined = (np.diff(idx) == 1) & (gap <= cfg.low_join) & (alike | (gap <= 0.5 * cfg.low_join))
+    joined = (np.diff(idx) == 1) & ((gap <= cfg.low_narrow_gap) | (alike & (gap <= cfg.low_join)))
     return pts, joined
+
+
+def _under_horizon(
+    pts: NDArray[np.float64],
+    joined: NDArray[np.bool_],
+    view: ViewPolygon,
+    head: TrinocularHead,
+    gap: float,
+) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
+    """The low obstacles (robot frame) the horizon rays pass over: those at least
+    ``gap`` nearer than the view's boundary on their bearing. The others lie on
+    the surface the horizon band sees there (a wall, a jamb, a door leaf: the
+    horizon's matches already bound the free space) or behind it; they are
+    dropped, with the ribbons that reach them."""
+    if pts.shape[0] == 0 or view.chain.shape[0] < 2:
+        return pts, joined
+    ref = head.reference.mount
+    cam = np.array([ref.x, ref.y])
+    d = view.chain - cam
+    bearing = np.unwrap(np.arctan2(d[:, 1], d[:, 0]))
+    rng = np.hypot(d[:, 0], d[:, 1])
+    order = np.argsort(bearing, kind="stable")
+    bearing, rng = bearing[order], rng[order]
+    p = pts - cam
+    b = np.arctan2(p[:, 1], p[:, 0])
+    b = b + 2.0 * math.pi * np.round((bearing.mean() - b) / (2.0 * math.pi))
+    r = np.hypot(p[:, 0], p[:, 1])
+    within = (b >= bearing[0]) & (b <= bearing[-1])
+    bound = np.interp(b, bearing, rng)
+    keep = ~within | (r <= bound - gap)
+    if np.all(keep):
+        return pts, joined
+    idx = np.flatnonzero(keep)
+    link = joined[idx[:-1]] & (np.diff(idx) == 1) if idx.shape[0] > 1 else np.zeros(0, bool)
+    return pts[idx], link
+
+
+def _along(pts: NDArray[np.float64], joined: NDArray[np.bool_], step: float) -> NDArray[np.float64]:
+    """The points (M, 2) plus samples at most ``step`` apart along the joined
+    ribbons between consecutive ones."""
+    out = [pts]
+    for m in np.flatnonzero(joined):
+        a, b = pts[m], pts[m + 1]
+        k = max(1, int(math.ceil(float(np.linalg.norm(b - a)) / step)))
+        f = np.linspace(0.0, 1.0, k + 1)[1:-1, None]
+        out.append(a[None] * (1.0 - f) + b[None] * f)
+    return np.concatenate(out)
 
 
 # --------------------------------------------------------------------------- stage
@@ -391,10 +458,19 @@ class FreeSpaceMapper:
         reach = poly if poly.shape[0] else np.zeros((0, 2))
         self._ensure(np.concatenate([reach, pose.translation[None]]), 2.0 * self.body_radius)
         self._erode_for_motion(pose)
-        if low is not None and low[0].shape[0] and self._new_low_view(pose):
-            self._add_low(pose.apply(low[0]), low[1])
+        low_pts = np.zeros((0, 2))
+        if low is not None and view is not None:
+            low = _under_horizon(low[0], low[1], view, self.head, cfg.low_horizon_gap)
+        if low is not None and low[0].shape[0]:
+            low_pts = pose.apply(low[0])
+            if self._new_low_view(pose):
+                ref = self.head.reference.mount
+                self._add_low(low_pts, low[1], pose.apply(np.array([[ref.x, ref.y]]))[0])
+            low_pts = _along(low_pts, low[1], cfg.resolution)
         if view is not None:
-            self._add_view(poly, pose.apply(view.chain), view.closed)
+            ref = self.head.reference.mount
+            cam = pose.apply(np.array([[ref.x, ref.y]]))[0]
+            self._add_view(poly, pose.apply(view.chain), view.closed, cam, low_pts)
             self._carve(matches, pose)
         self._add_footprint(pose)
         self._polygon = poly
@@ -482,7 +558,12 @@ class FreeSpaceMapper:
             self._erosions += 1
 
     def _add_view(
-        self, poly: NDArray[np.float64], chain: NDArray[np.float64], closed: NDArray[np.bool_]
+        self,
+        poly: NDArray[np.float64],
+        chain: NDArray[np.float64],
+        closed: NDArray[np.bool_],
+        cam: NDArray[np.float64],
+        low_pts: NDArray[np.float64],
     ) -> None:
         assert self._cells is not None
         h, w = self._cells.shape
@@ -499,6 +580,12 @@ class FreeSpaceMapper:
         seen = local.astype(bool)
         free = cv2.erode(local, self._margin_kernel, borderValue=0).astype(bool)
         window = self._cells[i0:i1, j0:j1]
+        shadow = self._shadows(window, seen, (i0, j0), cam, low_pts)
+        if shadow is not None:
+            hidden, stale = shadow
+            window[stale] &= ~FREE
+            seen &= ~hidden
+            free &= ~hidden
         window[seen] = (window[seen] | SEEN) & ~OBSTACLE
         window[free] |= FREE
         window[(window & LOW) > 0] &= ~FREE
@@ -507,6 +594,67 @@ class FreeSpaceMapper:
         fc = np.round(cc * (1 << _SHIFT)).astype(np.int32)
         for k in np.flatnonzero(closed):
             self._obstacle_line(fc[k], fc[k + 1])
+
+    def _shadows(
+        self,
+        window: NDArray[np.uint8],
+        inside: NDArray[np.bool_],
+        corner: tuple[int, int],
+        cam: NDArray[np.float64],
+        low_pts: NDArray[np.float64],
+    ) -> tuple[NDArray[np.bool_], NDArray[np.bool_]] | None:
+        """What low obstacles hide of a view (window cells, bool).
+
+        The horizon rays pass over a low obstacle, so the floor behind it (seen
+        from ``cam``, model frame) is not seen free: ``hidden``, behind the
+        view's low obstacles (``low_pts``, model frame) or the known ones (LOW
+        cells) inside the view. ``stale``: merged free space up to
+        ``low_shadow_depth`` behind a known low obstacle inside the view, which
+        an earlier view that did not see the obstacle may have freed. None when
+        nothing is hidden."""
+        cfg = self.cfg
+        res = cfg.resolution
+        i0, j0 = corner
+        li, lj = np.nonzero(inside & ((window & LOW) > 0))
+        if li.shape[0] == 0 and low_pts.shape[0] == 0:
+            return None
+        known = np.stack(
+            [self._origin[0] + (j0 + lj + 0.5) * res, self._origin[1] + (i0 + li + 0.5) * res],
+            axis=-1,
+        )
+        n_bins = _SHADOW_BINS
+        width = 2.0 * math.pi / n_bins
+
+        def nearest(pts: NDArray[np.float64], radius: float) -> NDArray[np.float64]:
+            """Range of the nearest occluder per bearing bin (inf where none)."""
+            out = np.full(n_bins, np.inf)
+            if pts.shape[0] == 0:
+                return out
+            d = pts - cam
+            r = np.maximum(np.hypot(d[:, 0], d[:, 1]), 1e-3)
+            b = np.arctan2(d[:, 1], d[:, 0])
+            half = np.arcsin(np.minimum(1.0, radius / r))
+            lo = np.floor((b - half + math.pi) / width).astype(np.int64)
+            hi = np.floor((b + half + math.pi) / width).astype(np.int64)
+            span = hi - lo + 1
+            start = np.repeat(lo - np.concatenate([[0], np.cumsum(span)[:-1]]), span)
+            idx = (start + np.arange(int(span.sum()))) % n_bins
+            np.minimum.at(out, idx, np.repeat(r, span))
+            return out
+
+        cell_half = 0.5 * math.sqrt(2.0) * res
+        near_known = nearest(known, cell_half)
+        near_all = np.minimum(near_known, nearest(low_pts, max(cfg.low_radius, cell_half)))
+        ci, cj = np.nonzero(inside)
+        dx = self._origin[0] + (j0 + cj + 0.5) * res - cam[0]
+        dy = self._origin[1] + (i0 + ci + 0.5) * res - cam[1]
+        r = np.hypot(dx, dy)
+        k = np.floor((np.arctan2(dy, dx) + math.pi) / width).astype(np.int64) % n_bins
+        hidden = np.zeros(inside.shape, dtype=bool)
+        stale = np.zeros(inside.shape, dtype=bool)
+        hidden[ci, cj] = r > near_all[k]
+        stale[ci, cj] = (r > near_known[k]) & (r <= near_known[k] + cfg.low_shadow_depth)
+        return hidden, stale
 
     def _obstacle_line(self, a: NDArray[np.int32], b: NDArray[np.int32]) -> None:
         """Set OBSTACLE along a segment (fixed-point cell coordinates), keeping other flags."""
@@ -539,27 +687,43 @@ class FreeSpaceMapper:
         self._low_pose = pose
         return True
 
-    def _add_low(self, pts: NDArray[np.float64], joined: NDArray[np.bool_]) -> None:
-        """Mark low obstacles (model frame points and the solid ribbons between them)."""
+    def _add_low(
+        self, pts: NDArray[np.float64], joined: NDArray[np.bool_], cam: NDArray[np.float64]
+    ) -> None:
+        """Mark low obstacles (model frame points and the solid ribbons between
+        them, seen from ``cam``), each ribbon ``low_depth`` deep behind its face."""
         assert self._cells is not None
         cfg = self.cfg
         h, w = self._cells.shape
         c = self._to_cells(pts)
-        r = max(1, int(math.ceil(cfg.low_radius / cfg.resolution)))
+        # The radius to 1/16 cell (a doorway keeps the width the robot needs).
+        r = max(1 << _SHIFT, int(round(cfg.low_radius / cfg.resolution * (1 << _SHIFT))))
+        thick = max(1, int(round(2.0 * cfg.low_radius / cfg.resolution)))
         mask = np.zeros((h, w), dtype=np.uint8)
         fc = np.round(c * (1 << _SHIFT)).astype(np.int32)
         for m in range(fc.shape[0]):
-            cv2.circle(mask, (int(fc[m, 0]), int(fc[m, 1])), r << _SHIFT, 1, -1, cv2.LINE_8, _SHIFT)
+            cv2.circle(mask, (int(fc[m, 0]), int(fc[m, 1])), r, 1, -1, cv2.LINE_8, _SHIFT)
         for m in np.flatnonzero(joined):
             cv2.line(
                 mask,
                 (int(fc[m, 0]), int(fc[m, 1])),
                 (int(fc[m + 1, 0]), int(fc[m + 1, 1])),
                 1,
-                2 * r,
+                thick,
                 cv2.LINE_8,
                 _SHIFT,
             )
+        if cfg.low_depth > 0.0 and np.any(joined):
+            # A face (a solid ribbon) is seen, the body behind it is not: the
+            # object is taken as low_depth deep along the rays. (A lone match
+            # may be a jamb's foot: no depth, so doorways stay open.)
+            ray = pts - cam
+            unit = ray / np.maximum(np.linalg.norm(ray, axis=1), 1e-9)[:, None]
+            back = np.round(self._to_cells(pts + unit * cfg.low_depth) * (1 << _SHIFT))
+            bc = back.astype(np.int32)
+            for m in np.flatnonzero(joined):
+                quad = np.stack([fc[m], fc[m + 1], bc[m + 1], bc[m]]).reshape(-1, 1, 2)
+                cv2.fillConvexPoly(mask, quad, 1, cv2.LINE_8, _SHIFT)
         assert self._low_hits is not None
         hit = mask.astype(bool)
         self._low_hits[hit] = np.minimum(self._low_hits[hit], 254) + 1
@@ -587,6 +751,20 @@ class FreeSpaceMapper:
         inside = (ci >= 0) & (ci < h) & (cj >= 0) & (cj < w)
         ci, cj = ci[inside], cj[inside]
         self._cells[ci, cj] = (self._cells[ci, cj] & ~FREE) | OBSTACLE
+        if cfg.carve_depth <= 0.0:
+            return
+        # Behind a seen surface lies its solid body, not free space (what an
+        # earlier view from a less well known pose may have put there).
+        ref = self.head.reference.mount
+        cam = pose.apply(np.array([[ref.x, ref.y]]))[0]
+        ray = pts - cam
+        unit = ray / np.maximum(np.linalg.norm(ray, axis=1), 1e-9)[:, None]
+        s = np.arange(0.5 * cfg.resolution, cfg.carve_depth + 1e-9, 0.5 * cfg.resolution)
+        behind = pts[:, None, :] + unit[:, None, :] * s[None, :, None]
+        cb = self._to_cells(behind.reshape(-1, 2))
+        bi, bj = np.rint(cb[:, 1]).astype(np.int64), np.rint(cb[:, 0]).astype(np.int64)
+        inside = (bi >= 0) & (bi < h) & (bj >= 0) & (bj < w)
+        self._cells[bi[inside], bj[inside]] &= ~FREE
 
     def _add_footprint(self, pose: SE2) -> None:
         assert self._cells is not None

@@ -16,30 +16,40 @@ Each plan (:meth:`ExplorePlanner.update` in mode ``plan``):
    reaches its radius plus ``margin``.
 2. Frontiers: cells seen free next to cells neither seen nor solid (the edge
    of what the views covered: the ends of the field of view, gaps between
-   ribbons that look different in both images). Clusters shorter than
-   ``min_frontier`` are ignored, as are frontiers already looked at.
+   ribbons that look different in both images, open doorways). A cluster's
+   value is the unknown area within ``gain_radius`` of it (a doorway is worth
+   the room behind it); clusters worth less than ``min_frontier`` are
+   ignored, as are frontiers already looked at.
 3. Shortest paths from the robot (Dijkstra on a ``plan_resolution`` grid)
    cost distance times a penalty for low clearance, so paths keep to the
    middle of free space. A frontier cluster's target is its cheapest cell
    from which the cluster lies between ``min_look_distance`` and
-   ``look_distance``; its utility is its length over the time to get there
+   ``look_distance`` and in sight (the straight line to it crosses only
+   cells seen free: a room is looked at through its doorway, not through
+   its wall); its utility is its value over the time to get there
    (driving at the speed limit, turning at the turn-rate limit, turns
    weighted by ``turn_cost_factor``: rotation is slow). Among targets within
    ``choice_tolerance`` of the best, when they lie in directions more than
    ``bifurcation_deg`` apart (free space that bifurcates), one branch is
    picked at random (seeded).
-4. The move: the farthest point of the path within the step length
-   (``step_gain`` times the clearance at the robot, between ``min_step`` and
-   ``max_step``: smaller steps near obstacles) that the swept footprint
-   reaches inside free space, checked before the move and again on every
-   new free space during it (stop and replan when it fails).
+4. The move: a step (``step_gain`` times the clearance at the robot,
+   between ``min_step`` and ``max_step``: smaller steps near obstacles)
+   towards the farthest path point within ``carrot_distance`` that the swept
+   footprint reaches straight inside free space (string pulling: no zig-zag
+   along the path's wiggles; failing that, the farthest path point within
+   the step), checked before the move and again on every new free space
+   during it (stop and replan when it fails). A target whose first step
+   fails is skipped while the robot stays where it is.
 
-At the target the robot turns until the frontier lies well inside its field
-of view (``look_inside_deg``). A viewpoint is not used twice; a frontier
+At the target (or when it is within ``min_step``: no turn to reach it) the
+robot turns until the frontier lies well inside its field of view
+(``look_inside_deg``). A viewpoint is not used twice; a frontier
 looked at from two viewpoints and still there (the camera cannot resolve it)
 is given up. With no reachable frontier the robot rotates on the spot
 (``scan_step_deg`` at a time, replanning in between); after a full turn
-without one it stops: the task is done.
+without one, the given-up frontiers and used viewpoints are tried again
+(``extra_rounds`` times: the free space has grown since); then it stops:
+the task is done.
 A bump stops the robot; the spot is remembered as an obstacle and the robot
 backs off before it replans.
 
@@ -158,6 +168,10 @@ class _State:
     status: str = ""
     bumped: bool = False
     blocked: int = 0
+    skipped: list[tuple[NDArray[np.float64], NDArray[np.float64]]] = field(default_factory=list)
+    """Look points whose path was too tight from where the robot was (point, where)."""
+    rounds: int = 0
+    """Times the given-up targets were tried again."""
     """Moves towards the current goal stopped by the free-space check."""
 
 
@@ -324,6 +338,18 @@ class ExplorePlanner:
             st.idle_rotation = 0.0  # there is somewhere to go: not done
         if plan is None:
             st.plan = None
+            if st.idle_rotation >= 2.0 * math.pi - 1e-6 and st.rounds < cfg.extra_rounds:
+                # Nothing left but what was given up or looked from: the free
+                # space has grown since, so try all of it once more.
+                st.rounds += 1
+                st.given_up.clear()
+                st.looked.clear()
+                st.viewpoints.clear()
+                st.skipped.clear()
+                st.idle_rotation = 0.0
+                plan, reason = self._plan(pose, free, obstacles)
+        if plan is None:
+            st.plan = None
             if st.idle_rotation >= 2.0 * math.pi - 1e-6:
                 st.mode = "done"
                 st.status = f"exploration done: {reason} after a full turn"
@@ -341,7 +367,10 @@ class ExplorePlanner:
         st.move_since = t
         st.checked_t = free.t
         heading = math.atan2(plan.waypoint[1] - pose.y, plan.waypoint[0] - pose.x)
-        if np.linalg.norm(plan.waypoint - pose.translation) < cfg.arrive_distance:
+        near_goal = np.linalg.norm(plan.goal - pose.translation) <= cfg.min_step
+        if near_goal or np.linalg.norm(plan.waypoint - pose.translation) < cfg.arrive_distance:
+            # A goal within a short step (the planner costs no turn towards it)
+            # is looked from here: no turn about to reach it.
             return self._arrive(t, pose, free, obstacles)
         if abs(wrap_angle(heading - pose.theta)) > math.radians(cfg.drive_heading_deg):
             st.mode = "turn"
@@ -430,7 +459,9 @@ class ExplorePlanner:
         st = self._state
         plan = st.plan
         assert plan is not None
-        if np.linalg.norm(plan.goal - pose.translation) <= self.cfg.lookahead:
+        if np.linalg.norm(plan.goal - pose.translation) <= max(
+            self.cfg.lookahead, self.cfg.min_step
+        ):
             # Turn only until the frontier is well inside the field of view.
             look = math.atan2(plan.look[1] - pose.y, plan.look[0] - pose.x)
             err = wrap_angle(look - pose.theta)
@@ -625,20 +656,34 @@ class ExplorePlanner:
         core = cv2.erode(unknown, np.ones((3, 3), np.uint8))
         near = cv2.dilate(core, np.ones((5, 5), np.uint8))[1:-1, 1:-1].astype(bool)
         frontier = seen_p & near & ~obst_p
-        # How much unknown lies around each cell (the value of a frontier cell).
-        g = 2 * int(math.ceil(cfg.gain_radius / pres)) + 1
-        density = cv2.blur(unknown[1:-1, 1:-1].astype(np.float32), (g, g))
-        if st.given_up:
+        st.skipped = [
+            (p, at) for p, at in st.skipped if np.linalg.norm(at - here) < cfg.visited_radius
+        ]
+        avoid = st.given_up + [(p, cfg.visited_radius) for p, _ in st.skipped]
+        if avoid:
             mask = np.zeros(frontier.shape, np.uint8)
-            for centre, radius in st.given_up:
+            for centre, radius in avoid:
                 cx = (centre[0] - free.origin[0]) / pres - 0.5
                 cy = (centre[1] - free.origin[1]) / pres - 0.5
                 cv2.circle(mask, (round(cx), round(cy)), math.ceil(radius / pres), 1, -1)
             frontier &= mask == 0
+        if not np.any(frontier):
+            st.frontiers = np.zeros((0, 2))
+            return None, "no frontier left"
         n_lab, labels, stats, centroids = cv2.connectedComponentsWithStats(
             frontier.astype(np.uint8), connectivity=8
         )
-        gain = np.bincount(labels[frontier], weights=density[frontier], minlength=n_lab) * pres
+        # A cluster's value: the unknown area within gain_radius of it that lies
+        # nearer to it than to any other cluster (what looking there may reveal:
+        # a doorway into an unseen room is worth more than its width).
+        dist_f, cluster_of, _ = _nearest_frontier(frontier, labels)
+        dist_f = dist_f * pres
+        around = (unknown[1:-1, 1:-1] > 0) & (dist_f <= cfg.gain_radius)
+        gain = np.bincount(cluster_of[around], minlength=n_lab)[:n_lab] * pres * pres
+        # ... at most its length times gain_radius (a leak of one cell through
+        # a wall corner is not worth all that lies behind the wall).
+        length = np.bincount(labels[frontier], minlength=n_lab)[:n_lab] * pres
+        gain = np.minimum(gain, length * cfg.gain_radius)
         big = np.zeros(n_lab, dtype=bool)
         big[1:] = gain[1:] >= cfg.min_frontier
         st.frontiers = np.stack(
@@ -650,17 +695,9 @@ class ExplorePlanner:
         ).reshape(-1, 2)
         if not np.any(big):
             return None, "no frontier left"
+        # Distance from every cell to the nearest frontier cell worth going for.
         frontier &= big[labels]
-        # Distance from every cell to the nearest frontier cell, and its cluster.
-        src = np.where(frontier, 0, 1).astype(np.uint8)
-        dist_f, nearest = cv2.distanceTransformWithLabels(
-            src, cv2.DIST_L2, cv2.DIST_MASK_5, labelType=cv2.DIST_LABEL_PIXEL
-        )
-        fi, fj = np.nonzero(frontier)
-        # DIST_LABEL_PIXEL numbers the zero pixels in raster order from 1.
-        pixel_cluster = np.zeros(fi.shape[0] + 1, dtype=np.int64)
-        pixel_cluster[1:] = labels[fi, fj]
-        cluster_of = pixel_cluster[np.clip(nearest, 0, fi.shape[0])]
+        dist_f, cluster_of, nearest_cell = _nearest_frontier(frontier, labels)
         dist_f = dist_f * pres
 
         cost = 1.0 + cfg.clearance_weight * np.clip(
@@ -678,6 +715,16 @@ class ExplorePlanner:
                 )
             cand &= used == 0
         ci, cj = np.nonzero(cand)
+        # The frontier must be in sight from the viewpoint: the straight line
+        # to its nearest cell crosses only cells seen free (not through a wall
+        # into the room behind it, but through its doorway).
+        ti, tj = nearest_cell[0][ci, cj], nearest_cell[1][ci, cj]
+        n_s = int(math.ceil(cfg.look_distance / pres)) + 2
+        f = np.linspace(0.0, 1.0, n_s, dtype=np.float32)[None, :]
+        si = np.rint(ci[:, None] + (ti - ci)[:, None] * f).astype(np.intp)
+        sj = np.rint(cj[:, None] + (tj - cj)[:, None] * f).astype(np.intp)
+        in_sight = np.all((seen_p & ~obst_p)[si, sj], axis=1)
+        ci, cj = ci[in_sight], cj[in_sight]
         if ci.shape[0] == 0:
             return None, "no frontier reachable"
         lab = cluster_of[ci, cj]
@@ -728,8 +775,9 @@ class ExplorePlanner:
         look = np.array([float(mx[close].mean()), float(my[close].mean())])
         waypoint = self._waypoint(path, free, clear, pose)
         if waypoint is None:
-            # Not this target (the path is too tight for a straight move).
-            st.given_up.append((look, cfg.visited_radius))
+            # Not this target from here (the path is too tight for a straight
+            # move); from elsewhere it may be (skipped while the robot stays).
+            st.skipped.append((look, here.copy()))
             return None, "blocked"
         return _Plan(goal, waypoint, path, look), ""
 
@@ -799,14 +847,29 @@ class ExplorePlanner:
     def _waypoint(
         self, path: NDArray[np.float64], free: FreeSpace, clear: NDArray[np.float32], pose: SE2
     ) -> NDArray[np.float64] | None:
-        """The farthest path point within the step length that the swept
-        footprint reaches inside free space."""
+        """The end of the next straight move: a step towards the farthest path
+        point within ``carrot_distance`` that the swept footprint reaches
+        straight inside free space (string pulling: the path's wiggles are
+        smoothed out, so the robot does not turn to and fro); failing that, the
+        farthest path point within the step length that the footprint reaches."""
         cfg = self.cfg
         here = pose.translation
         c_here = float(raster.values_at(clear, free.origin, free.resolution, here[None])[0])
         step = min(cfg.max_step, max(cfg.min_step, cfg.step_gain * c_here))
         seg = np.linalg.norm(np.diff(path, axis=0), axis=1)
         along = np.concatenate([[0.0], np.cumsum(seg)])
+        aims = np.flatnonzero((along > step + 1e-9) & (along <= cfg.carrot_distance + 1e-9))
+        for m in aims[::-1]:
+            # The farthest path point in line of sight (the whole straight
+            # move to it stays in free space): string pulling.
+            to = path[m] - here
+            d = float(np.linalg.norm(to))
+            if d <= 1e-9:
+                continue
+            if raster.swept_clear(
+                clear, free.origin, free.resolution, here, path[m], self._required
+            ):
+                return here + to * min(1.0, step / d)
         within = np.flatnonzero((along <= step + 1e-9) & (along > 0.0))
         if within.shape[0] == 0:
             within = np.array([min(1, path.shape[0] - 1)])
@@ -817,3 +880,23 @@ class ExplorePlanner:
             if raster.swept_clear(clear, free.origin, free.resolution, here, end, self._required):
                 return end.copy()
         return None
+
+
+def _nearest_frontier(
+    frontier: NDArray[np.bool_], labels: NDArray[np.int32]
+) -> tuple[NDArray[np.float32], NDArray[np.int64], tuple[NDArray[np.intp], NDArray[np.intp]]]:
+    """Distance (cells) from every cell to the nearest frontier cell, that
+    cell's cluster label, and its row and column."""
+    src = np.where(frontier, 0, 1).astype(np.uint8)
+    dist, nearest = cv2.distanceTransformWithLabels(
+        src, cv2.DIST_L2, cv2.DIST_MASK_5, labelType=cv2.DIST_LABEL_PIXEL
+    )
+    fi, fj = np.nonzero(frontier)
+    # DIST_LABEL_PIXEL numbers the zero pixels in raster order from 1.
+    pixel_cluster = np.zeros(fi.shape[0] + 1, dtype=np.int64)
+    pixel_cluster[1:] = labels[fi, fj]
+    k = np.clip(nearest, 1, max(1, fi.shape[0])) - 1
+    if fi.shape[0] == 0:
+        zero = np.zeros(frontier.shape, np.intp)
+        return dist, np.zeros(frontier.shape, np.int64), (zero, zero)
+    return dist, pixel_cluster[np.clip(nearest, 0, fi.shape[0])], (fi[k], fj[k])

@@ -124,8 +124,10 @@ def test_low_obstacles_from_the_floor_band(config: Config, head, cfg) -> None:
     rig = Rig.from_config(config.rig)
     renderer = Renderer(world, rig, config.sim)
     row = floor_band_row(head, cfg.low_band_ranges[0])
-    # The lobby's middle bench (0.45 m high) 2 m ahead.
-    pose = SE2(41.0, 5.8, math.pi / 2)
+    # The lobby's middle bench (0.45 m high, front face at y = 7.55) ahead,
+    # inside the band's window of ranges for its height.
+    ahead = 0.85 * cfg.low_band_ranges[0]
+    pose = SE2(41.0, 7.55 - ahead, math.pi / 2)
     views = renderer.render(pose, 0.0, np.random.default_rng(0))
     pc = config.perception
     band = floor_band_matches(views.ref, views.right, row, pc.edges, pc.edge_stereo, head)
@@ -139,7 +141,7 @@ def test_low_obstacles_from_the_floor_band(config: Config, head, cfg) -> None:
     m = match_frame(views.ref, views.right, pc.edges, pc.edge_stereo, head)
     out = None
     for k in range(cfg.low_min_views):
-        p = SE2(pose.x, pose.y - 0.2 * k, pose.theta)
+        p = SE2(pose.x - 0.2 * k, pose.y, pose.theta)
         v = renderer.render(p, 0.0, np.random.default_rng(k))
         b = floor_band_matches(v.ref, v.right, row, pc.edges, pc.edge_stereo, head)
         m = match_frame(v.ref, v.right, pc.edges, pc.edge_stereo, head)
@@ -149,6 +151,77 @@ def test_low_obstacles_from_the_floor_band(config: Config, head, cfg) -> None:
     centres = out.cell_centers(i, j)
     assert np.any((np.abs(centres[:, 0] - 41.0) < 1.0) & (np.abs(centres[:, 1] - 7.8) < 0.4))
     assert not np.any(out.free & out.low)
+
+
+def test_low_ribbons_close_narrow_gaps_and_surfaces_but_not_doorways(head, cfg) -> None:
+    """Two jambs a doorway apart stay open unless the ribbon between them looks
+    alike in both images (a surface); a gap too narrow for the robot is closed."""
+    row = head.reference.horizon_row()  # a level band: every match stands above the floor
+    jambs = np.array([[2.0, 0.45], [2.0, -0.45]])
+    door = make_matches(head, jambs, ribbon_similarity=0.2)
+    _, joined = low_obstacles(door, row, head, cfg)
+    assert joined.tolist() == [False]
+    bench = make_matches(head, jambs, ribbon_similarity=0.95)
+    assert low_obstacles(bench, row, head, cfg)[1].tolist() == [True]
+    narrow = np.array([[2.0, 0.25], [2.0, -0.25]])
+    assert cfg.low_narrow_gap >= 0.5
+    assert low_obstacles(make_matches(head, narrow, ribbon_similarity=0.2), row, head, cfg)[
+        1
+    ].tolist() == [True]
+    # A scattered (badly localised) match is no low obstacle.
+    vague = make_matches(head, jambs, depth_sigma=2.0 * cfg.carve_max_sigma)
+    assert low_obstacles(vague, row, head, cfg)[0].shape[0] == 0
+
+
+def _free_at(out: FreeSpace, xy: tuple[float, float]) -> bool:
+    j, i = np.floor((np.array(xy) - np.array(out.origin)) / out.resolution).astype(int)
+    return bool(out.free[i, j])
+
+
+def test_the_floor_behind_a_low_obstacle_is_not_free(head, cfg) -> None:
+    """A bench 2 m ahead under a wall 5 m ahead: the horizon rays pass over it, but
+    the floor behind it is hidden; beside it the view is free as before."""
+    cfg = dataclasses.replace(cfg, max_range=8.0)
+    bench = np.array([[2.0, 0.4], [2.0, -0.4]])
+    low = (bench, np.array([True]))
+    view = make_matches(head, wall_ahead(5.0))
+    out = FreeSpaceMapper(cfg, head, body_radius=0.325).update(view, SE2(), 0.0, low)
+    for x in (2.3, 3.0, 4.0):
+        assert not _free_at(out, (x, 0.0)), x
+    assert _free_at(out, (1.5, 0.0))
+    assert _free_at(out, (3.0, 0.8))
+    assert not np.any(out.free & out.low)
+
+
+def test_a_known_low_obstacle_removes_earlier_free_space_behind_it(head, cfg) -> None:
+    """The first view did not see the bench and freed the floor behind it; once it
+    is a known low obstacle, a view over it removes that free space up to
+    low_shadow_depth behind it, and leaves what lies farther."""
+    cfg = dataclasses.replace(cfg, max_range=8.0)
+    mapper = FreeSpaceMapper(cfg, head, body_radius=0.325)
+    first = mapper.update(make_matches(head, wall_ahead(6.0)), SE2(), 0.0)
+    assert _free_at(first, (2.5, 0.0)) and _free_at(first, (4.5, 0.0))
+    bench = np.array([[2.0, 0.4], [2.0, -0.4]])
+    out = first
+    for k in range(cfg.low_min_views):
+        # Backing away a little between the views (distinct viewpoints).
+        pose = SE2(-1.5 * cfg.low_view_spacing * k, 0.0, 0.0)
+        seen = bench - pose.translation  # robot frame (no rotation)
+        view = make_matches(head, wall_ahead(6.0 - pose.x))
+        out = mapper.update(view, pose, 0.1 * (k + 1), (seen, np.array([True])))
+    assert np.any(out.low)
+    # The bench's body (low_depth behind its face) is a low obstacle, and the
+    # floor behind it is no longer free up to low_shadow_depth.
+    assert out.low[
+        tuple(
+            np.floor(
+                (np.array([2.0 + 0.5 * cfg.low_depth, 0.0]) - out.origin) / out.resolution
+            ).astype(int)[::-1]
+        )
+    ]
+    assert not _free_at(out, (2.0 + 0.8 * cfg.low_shadow_depth, 0.0))
+    assert _free_at(out, (1.5, 0.0))
+    assert _free_at(out, (4.5, 1.0))
 
 
 @pytest.mark.parametrize("world_name", ["hallway", "office"])

@@ -207,7 +207,7 @@ def test_obstacle_grid_blocks_paths(config: Config) -> None:
         RADIUS,
         np.random.default_rng(0),
     )
-    drive = Drive(planner, SE2(1.0, 1.5, 0.0), make_free(free, 0.0, obstacle=wall, seen=seen))
+    drive = Drive(planner, SE2(1.0, 1.7, 0.0), make_free(free, 0.0, obstacle=wall, seen=seen))
     for _ in range(1500):
         drive.step(obstacles=[grid])
         assert drive.pose.x < 4.0 - RADIUS + 0.03
@@ -276,3 +276,70 @@ def test_framed_grid_is_moved_into_the_planner_frame(config: Config) -> None:
     for _ in range(1500):
         drive.step(obstacles=[grid])
         assert drive.pose.x < 4.0 - RADIUS + 0.03
+
+
+def test_looks_into_a_room_through_its_doorway(config: Config) -> None:
+    """A corridor seen end to end and walled, with a 0.9 m doorway in one wall
+    and an unseen room behind it: the doorway is a frontier worth going for
+    (its value is the room's unknown area, not its width), looked at from a
+    viewpoint in sight of it (not through the wall)."""
+    shape = (140, 200)
+    free = np.zeros(shape, dtype=bool)
+    free[20:60, 2:198] = True  # corridor y 1..3, x 0.1..9.9
+    wall = np.zeros(shape, dtype=bool)
+    wall[19, :] = wall[60, :] = True
+    wall[:, 1] = wall[:, 198] = True
+    wall[60, 140:158] = False  # the doorway, x 7.0..7.9
+    planner = ExplorePlanner(
+        dataclasses.replace(config.planning.explore, initial_scan_deg=0.0),
+        config.limits,
+        RADIUS,
+        np.random.default_rng(0),
+    )
+    drive = Drive(planner, SE2(1.5, 2.0, 0.0), make_free(free, 0.0, obstacle=wall))
+    looked = False
+    frontier_seen = False
+    for _ in range(2400):
+        out = drive.step()
+        frontier_seen |= any(
+            abs(f[0] - 7.45) < 0.6 and abs(f[1] - 3.0) < 0.6 for f in out.frontiers
+        )
+        # Stopped at a viewpoint, the doorway well inside the field of view.
+        door_dir = math.atan2(3.0 - drive.pose.y, 7.45 - drive.pose.x)
+        facing = abs(math.remainder(drive.pose.theta - door_dir, 2 * math.pi)) < math.radians(30)
+        if facing and drive.pose.x > 3.5 and out.command.is_stop:
+            looked = True
+            break
+    assert frontier_seen
+    assert looked, f"never looked into the doorway: {drive.pose} ({out.status})"
+    assert math.hypot(7.45 - drive.pose.x, 3.0 - drive.pose.y) <= 3.5
+
+
+def test_moves_straight_along_a_ragged_corridor(config: Config) -> None:
+    """The free space's edges are ragged (as a view's polygon is); the moves aim
+    at the path far ahead, so the robot does not zig-zag down the corridor."""
+    rng = np.random.default_rng(4)
+    shape = (68, 340)
+    seen = np.zeros(shape, dtype=bool)
+    seen[10:58, 0:280] = True  # 2.4 m wide, seen 14 m down, unexplored beyond
+    free = seen.copy()
+    for j in range(0, 280, 10):  # bumps of up to 0.4 m on both sides
+        free[10 : 10 + int(rng.integers(0, 9)), j : j + 10] = False
+        free[58 - int(rng.integers(0, 9)) : 58, j : j + 10] = False
+    wall = np.zeros(shape, dtype=bool)
+    wall[9, :] = wall[58, :] = True
+    wall[:, 0] = True
+    planner = ExplorePlanner(
+        dataclasses.replace(config.planning.explore, initial_scan_deg=0.0),
+        config.limits,
+        RADIUS,
+        np.random.default_rng(0),
+    )
+    drive = Drive(planner, SE2(1.0, 1.7, 0.0), make_free(free, 0.0, obstacle=wall, seen=seen))
+    turned = 0.0
+    for _ in range(int(40 / drive.dt)):
+        before = drive.pose.theta
+        drive.step()
+        turned += abs(math.remainder(drive.pose.theta - before, 2 * math.pi))
+    assert drive.pose.x > 8.0, drive.pose
+    assert turned < math.radians(30), math.degrees(turned)

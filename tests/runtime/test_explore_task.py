@@ -66,7 +66,8 @@ def test_short_exploration_moves_without_collision_and_coverage_grows() -> None:
     assert curve.shape[0] > 10
     assert curve[-1, 1] > curve[0, 1] + 0.03, curve[[0, -1]]
     assert 0.0 < r["coverage"] <= 1.0
-    assert r["explored_area_m2"] > 20.0
+    # Free space is claimed only as far as the floor bands verify (max_range).
+    assert r["explored_area_m2"] > 12.0
     assert r["edge_match_precision"] >= 0.9
     assert r["matches_per_frame"] > 5
     assert r["free_space_false_m2"] < 1.0
