@@ -8,8 +8,9 @@ count changes (points, segments, boxes) are hidden while empty instead of
 being removed.
 
 Frames: the wall model and the free space are in the model frame, the
-occupancy grid in the odometry frame; both equal the odometry frame at the
-start, so they hang under a node placed at ``DisplayFrame.world_from_odom``.
+occupancy grid in its grid frame (the odometry frame corrected by the wall
+model and/or scan matching); all equal the odometry frame at the start, so
+they hang under a node placed at ``DisplayFrame.world_from_odom``.
 Robot-frame outputs (edge matches, the radial map) hang under a node placed
 at the pose where the robot model is drawn (``DisplayFrame.robot``) when the
 output is drawn.
@@ -566,7 +567,7 @@ class PlanLayer(Layer):
 
 
 class OccupancyLayer(StageLayer):
-    """The occupancy grid as a floor image (odometry frame), at the map rate."""
+    """The occupancy grid as a floor image (grid frame), at the map rate."""
 
     name = "occupancy"
     label = "Occupancy grid (floor image)"

@@ -104,7 +104,7 @@ def time_updates(
 ) -> tuple[dict[str, float], OccupancyMapper]:
     """Median and p90 of a full update and of the rasterisation alone, ms."""
     head = Rig.from_config(cfg.rig).stereo
-    mapper = OccupancyMapper(cfg.mapping.occupancy, head)
+    mapper = OccupancyMapper(cfg.mapping.occupancy, head, localise=False)  # true poses
     for v in views:  # the grid first grows to hold every view
         mapper.update(v.radial, v.pose, 0.0)
     full: list[float] = []

@@ -1,9 +1,20 @@
 """Occupancy grid from radial maps (Jose, section 4.1.1; Moravec and Elfes).
 
-A 2D grid in the odometry frame holds the log-odds that each cell is
-occupied; every cell starts at 0 (probability 50%). Each radial map, placed
-at the robot's odometry pose, is one sensor reading; its inverse sensor
-model, per image column:
+A 2D grid holds the log-odds that each cell is occupied; every cell starts
+at 0 (probability 50%). Each radial map, placed at the robot's pose in the
+grid frame, is one sensor reading.
+
+The grid frame is the odometry frame corrected for its drift, and equals it
+at the start. The pose of a reading is predicted from a reference pose when
+one is given (the pipeline gives the wall model's pose: the odometry with
+its heading corrected by the walls, ``mapping.occupancy.wall_model_pose``),
+else from the odometry; when ``scan_match.enabled`` the prediction is then
+matched against the grid built so far (:mod:`robot.mapping.scan_match`)
+and corrected where the match is well conditioned. The correction from
+odometry to grid is ``OccupancyGrid.correction``; without either the grid
+stays in the odometry frame (``frame`` 'odom').
+
+The inverse sensor model of a reading, per image column:
 
 - Uncertainty region. Stereo range error grows with the square of the
   range: a disparity error ``disparity_sigma`` gives ``sigma_r = r^2 /
@@ -20,7 +31,9 @@ model, per image column:
 - Free ray. Nearer than the region the ray is plainly free (``-miss_logodds``),
   from where the level head's view reaches down to ``low_obstacle_height``
   (nearer, it looks over low obstacles). A column without an obstacle is
-  free up to its free extent less the same margin. Only cells wholly inside
+  free up to its free extent less the same margin, or, when that extent
+  reaches the radial map's range limit (the view ends there, not at an
+  obstacle), up to the limit. Only cells wholly inside
   the seen region are freed, so a ray grazing a surface does not free the
   cells the surface cuts.
 - Obstacles are judged at the far side of each cell along the ray (a cell
@@ -68,6 +81,13 @@ from robot.core.config import OccupancyConfig
 from robot.core.errors import MapError
 from robot.core.geometry import SE2
 from robot.core.gridmap import FREE, OCCUPIED, UNKNOWN, GridMap, load_ros_map, save_ros_map
+from robot.mapping.scan_match import (
+    MatchResult,
+    covariance_floor,
+    match,
+    match_points,
+    odometry_noise,
+)
 from robot.perception.radial_map import RadialMap
 
 _SHIFT = 4
@@ -90,10 +110,14 @@ def logit(p: float) -> float:
 
 @dataclass(frozen=True)
 class OccupancyGrid:
-    """The occupancy grid at one instant (odometry frame, axis-aligned).
+    """The occupancy grid at one instant (grid frame, axis-aligned).
 
     Layout as :class:`robot.core.gridmap.GridMap`: ``log_odds[i, j]`` is the
     cell whose lower-left corner is at ``origin + (j, i) * resolution``.
+    Positions are in the frame named by ``frame``: 'grid' (the odometry
+    frame corrected by scan matching; ``correction`` maps odometry-frame
+    poses into it) or 'odom' (no matching; ``correction`` is the identity).
+    Both equal the odometry frame at the start.
     """
 
     t: float
@@ -103,13 +127,21 @@ class OccupancyGrid:
     resolution: float
     """Cell size, m."""
     origin: tuple[float, float]
-    """Odometry-frame position (x, y) of the lower-left corner of cell (0, 0), m."""
+    """Grid-frame position (x, y) of the lower-left corner of cell (0, 0), m."""
     occupied_logodds: float
     """Cells above this log-odds are obstacles."""
     free_logodds: float
     """Cells below this log-odds are free."""
     updates: int = 0
     """Readings integrated so far."""
+    frame: str = "odom"
+    """Frame of ``origin`` and the cells: 'grid' (the odometry frame corrected by a
+    reference pose and/or scan matching) or 'odom' (the odometry frame itself)."""
+    correction: SE2 = SE2()
+    """Grid-from-odometry transform at ``t``: a pose ``p`` in the odometry frame is
+    ``correction @ p`` in the grid frame (identity in frame 'odom')."""
+    pose: SE2 | None = None
+    """Robot pose in the grid frame of the last reading (None if unknown)."""
 
     def __post_init__(self) -> None:
         lo = self.log_odds
@@ -153,7 +185,7 @@ class OccupancyGrid:
     def world_to_cell(
         self, xy: NDArray[np.floating]
     ) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
-        """Row and column (may lie outside the grid) of odometry-frame points (N, 2)."""
+        """Row and column (may lie outside the grid) of grid-frame points (N, 2)."""
         p = np.atleast_2d(np.asarray(xy, dtype=np.float64))
         return (
             np.floor((p[:, 1] - self.origin[1]) / self.resolution).astype(np.int64),
@@ -349,6 +381,10 @@ def rasterise(
     far = extent > cfg.max_range
     end[far] = np.minimum(extent[far] - cfg.hit_sigmas * sigma[far], cfg.max_range)
     has &= ~far
+    # A column seen free out to the radial map's range limit ends at that limit,
+    # not at an obstacle: free up to it (within max_range) without the margin.
+    limit = ~has & (radial.free_range >= radial.max_range - cfg.hit_sigmas * sigma)
+    end[limit] = np.minimum(radial.free_range[limit], cfg.max_range)
     end = np.maximum(end, near)
     end[~np.isfinite(end)] = near
 
@@ -443,15 +479,21 @@ def _check_config(cfg: OccupancyConfig) -> None:
 
 
 class OccupancyMapper:
-    """Pipeline stage: radial maps at odometry poses -> occupancy grid.
+    """Pipeline stage: radial maps at odometry poses -> occupancy grid (grid frame).
 
     ``head`` is the stereo head the radial maps come from (its f * b sets the
     range uncertainty, its lowest image row the near limit of the free rays).
+    ``localise`` False turns the scan matching off whatever the config says
+    (for grids built at known poses).
     """
 
-    def __init__(self, cfg: OccupancyConfig, head: TrinocularHead) -> None:
+    def __init__(
+        self, cfg: OccupancyConfig, head: TrinocularHead, *, localise: bool = True
+    ) -> None:
         _check_config(cfg)
         self.cfg = cfg
+        self.localise = bool(localise and cfg.scan_match.enabled)
+        """Radial maps are matched against the grid (frame 'grid'), else frame 'odom'."""
         self.head = head
         self.fb = float(head.intrinsics.fx * head.baseline_right)
         """fx * baseline_right, px m."""
@@ -464,9 +506,19 @@ class OccupancyMapper:
     def reset(self, start: OccupancyGrid | None = None) -> None:
         """Forget the map, or start from ``start`` (e.g. a loaded map)."""
         self._L: NDArray[np.float32] | None = None
+        self._hits: NDArray[np.float32] | None = None  # obstacle points per cell, all readings
+        self._seen: NDArray[np.float32] | None = None  # readings that saw each cell
         self._cell0 = (0, 0)  # (column, row) of cell (0, 0) counted from the frame origin
         self._updates = 0
         self._t = 0.0
+        self._correction = SE2()  # grid from odometry, after the last reading
+        self._match = SE2()  # grid from the prediction's frame (the scan matcher's part)
+        self._referenced = False  # readings came with a reference pose
+        self._pose: SE2 | None = None
+        self._last_odom: SE2 | None = None
+        self._cov = covariance_floor(self.cfg.scan_match)  # of the grid pose (x, y, theta)
+        self.last_match: MatchResult | None = None
+        """The scan match of the last reading (None when none was tried)."""
         if start is not None:
             if abs(start.resolution - self.cfg.resolution) > 1e-9 * self.cfg.resolution:
                 raise ValueError(
@@ -476,6 +528,8 @@ class OccupancyMapper:
             self._L = np.clip(start.log_odds, self.cfg.min_logodds, self.cfg.max_logodds).astype(
                 np.float32
             )
+            self._hits = np.zeros_like(self._L)
+            self._seen = np.zeros_like(self._L)
             res = self.cfg.resolution
             cj, ci = round(start.origin[0] / res), round(start.origin[1] / res)
             if max(abs(cj * res - start.origin[0]), abs(ci * res - start.origin[1])) > 1e-6:
@@ -485,14 +539,30 @@ class OccupancyMapper:
                 )
             self._cell0 = (cj, ci)
             self._t = start.t
+            self._correction = start.correction
+            self._match = start.correction
 
     @property
     def grid(self) -> OccupancyGrid | None:
         """The current grid (a copy), None before the first reading."""
         return None if self._L is None else self._message()
 
-    def update(self, radial: RadialMap, odom_pose: SE2, t: float) -> OccupancyGrid:
-        """Integrate one radial map taken at ``odom_pose`` (odometry frame)."""
+    @property
+    def correction(self) -> SE2:
+        """Grid-from-odometry transform after the last reading."""
+        return self._correction
+
+    def update(
+        self, radial: RadialMap, odom_pose: SE2, t: float, reference: SE2 | None = None
+    ) -> OccupancyGrid:
+        """Integrate one radial map taken at ``odom_pose`` (odometry frame).
+
+        ``reference`` is the robot's pose in a corrected odometry frame that
+        equals the odometry frame at the start (the wall model's pose, when
+        it runs): it predicts the grid pose instead of the raw odometry. The
+        prediction is matched against the grid (when localising), and the
+        reading placed at the resulting grid-frame pose.
+        """
         if not isinstance(radial, RadialMap):
             raise ValueError(
                 f"OccupancyMapper.update: expected a RadialMap, got {type(radial).__name__}"
@@ -515,11 +585,18 @@ class OccupancyMapper:
         if (radial.range < 0).any() or (radial.free_range < 0).any():
             raise ValueError("OccupancyMapper.update: radial map ranges must be >= 0")
 
+        if reference is not None and not isinstance(reference, SE2):
+            raise ValueError(
+                f"OccupancyMapper.update: reference must be an SE2, got {type(reference).__name__}"
+            )
+        self._referenced |= reference is not None
+        pose = self._localise(radial, odom_pose if reference is None else reference)
+        self._correction = pose @ odom_pose.inverse()
         if self._L is None:
-            self._allocate(odom_pose)
+            self._allocate(pose)
         assert self._L is not None
         reading = rasterise(
-            radial, odom_pose, self._origin(), self.cfg.resolution, self.fb, self.cfg, self.near
+            radial, pose, self._origin(), self.cfg.resolution, self.fb, self.cfg, self.near
         )
         if reading is not None:
             reading = self._fit(reading)
@@ -527,11 +604,80 @@ class OccupancyMapper:
             i0, i1, j0, j1 = reading.box
             sub = self._L[i0:i1, j0:j1]
             sub[...] = integrate(sub, reading.delta, self.cfg)
+            if self.localise:
+                self._count(radial, pose, reading)
         self._updates += 1
         self._t = float(t)
         return self._message()
 
     # ------------------------------------------------------------------ internals
+
+    def _localise(self, radial: RadialMap, odom_pose: SE2) -> SE2:
+        """The robot's grid-frame pose for a reading at ``odom_pose`` (odometry, or
+        the reference pose): the prediction, corrected by matching the reading
+        against the grid.
+
+        The prediction's covariance is the odometry noise accumulated since the
+        last accepted match (the grid itself, built from the poses before,
+        defines the frame: what matters is the error relative to it). The
+        points are the radial map's obstacle points at their reported ranges:
+        a grid's surfaces sit where the nearer of the scattered readings put
+        them, which is where the reported (short-biased) ranges fall.
+        """
+        mc = self.cfg.scan_match
+        if self._last_odom is not None:
+            step = self._last_odom.between(odom_pose)
+            self._cov = self._cov + odometry_noise(math.hypot(step.x, step.y), abs(step.theta), mc)
+        self._last_odom = odom_pose
+        predicted = self._match @ odom_pose
+        self.last_match = None
+        if not self.localise or self._L is None:
+            self._pose = predicted
+            return predicted
+        r = np.where(np.isfinite(radial.range), radial.range, np.inf)
+        r[r > self.cfg.max_range] = np.inf
+        r[beyond_edge(r, self.cfg.edge_columns, self.cfg.edge_jump)] = np.inf
+        xy = radial.origin[None, :] + np.where(np.isfinite(r), r, 0.0)[:, None] * np.stack(
+            [np.cos(radial.bearing), np.sin(radial.bearing)], axis=-1
+        )
+        pts = match_points(xy, r, self.fb, self.cfg.disparity_sigma, mc)
+        assert self._hits is not None and self._seen is not None
+        result = match(
+            pts,
+            self._hits,
+            self._seen,
+            self._origin(),
+            self.cfg.resolution,
+            predicted,
+            self._cov,
+            mc,
+        )
+        self.last_match = result
+        if result.accepted:
+            self._match = result.pose @ odom_pose.inverse()
+            self._cov = covariance_floor(mc)
+        self._pose = result.pose
+        return result.pose
+
+    def _count(self, radial: RadialMap, pose: SE2, reading: Reading) -> None:
+        """Add a reading at ``pose`` to the counts the matcher uses: its obstacle
+        points within the matcher's range (hits) and the cells it changed (seen)."""
+        assert self._hits is not None and self._seen is not None
+        i0, i1, j0, j1 = reading.box
+        self._seen[i0:i1, j0:j1] += reading.delta != 0.0
+        r = radial.range
+        has = np.isfinite(r) & (r <= self.cfg.scan_match.max_range)
+        if not has.any():
+            return
+        o = pose.apply(radial.origin)
+        ang = radial.bearing[has] + pose.theta
+        res = self.cfg.resolution
+        ox, oy = self._origin()
+        cj = np.floor((o[0] + r[has] * np.cos(ang) - ox) / res).astype(np.int64)
+        ci = np.floor((o[1] + r[has] * np.sin(ang) - oy) / res).astype(np.int64)
+        h, w = self._hits.shape
+        ok = (ci >= 0) & (ci < h) & (cj >= 0) & (cj < w)
+        np.add.at(self._hits.ravel(), ci[ok] * w + cj[ok], np.float32(1.0))
 
     def _origin(self) -> tuple[float, float]:
         res = self.cfg.resolution
@@ -547,6 +693,9 @@ class OccupancyMapper:
             occupied_logodds=self._occ_l,
             free_logodds=self._free_l,
             updates=self._updates,
+            frame="grid" if self.localise or self._referenced else "odom",
+            correction=self._correction,
+            pose=self._pose,
         )
 
     def _allocate(self, pose: SE2) -> None:
@@ -554,6 +703,8 @@ class OccupancyMapper:
         n = max(1, int(math.ceil(self.cfg.initial_size / res)))
         self._cell0 = (math.floor(pose.x / res) - n // 2, math.floor(pose.y / res) - n // 2)
         self._L = np.zeros((n, n), dtype=np.float32)
+        self._hits = np.zeros((n, n), dtype=np.float32)
+        self._seen = np.zeros((n, n), dtype=np.float32)
 
     def _fit(self, reading: Reading) -> Reading | None:
         """Grow the grid to hold ``reading`` (within max_size) and clip the reading to it."""
@@ -580,7 +731,10 @@ class OccupancyMapper:
                 add_hi_j -= cut
                 add_lo_j -= min(add_lo_j, over_j - cut)
             if add_lo_i or add_hi_i or add_lo_j or add_hi_j:
-                self._L = np.pad(self._L, ((add_lo_i, add_hi_i), (add_lo_j, add_hi_j)))
+                grow = ((add_lo_i, add_hi_i), (add_lo_j, add_hi_j))
+                self._L = np.pad(self._L, grow)
+                self._hits = np.pad(self._hits, grow)
+                self._seen = np.pad(self._seen, grow)
                 self._cell0 = (self._cell0[0] - add_lo_j, self._cell0[1] - add_lo_i)
                 i0, i1, j0, j1 = i0 + add_lo_i, i1 + add_lo_i, j0 + add_lo_j, j1 + add_lo_j
                 h, w = self._L.shape

@@ -13,7 +13,11 @@ bearing from the camera, in the robot frame. Columns without an obstacle
 report how far they are seen free: up to the farthest valid floor pixel
 (the floor is visible there, so nothing stands in the way along the ray);
 columns with an obstacle are free up to it. Everything farther than
-``max_range`` is ignored (the disparity there is too small to trust).
+``max_range`` is ignored (the disparity there is too small to trust): a
+column whose nearest surface lies beyond it reports none (the surface is
+found among pixels up to 1.25 ``max_range`` first, so that an obstacle just
+within the limit keeps all of its pixels), and the floor counts only within
+it.
 """
 
 from __future__ import annotations
@@ -30,6 +34,10 @@ from robot.perception.dense_stereo import DisparityImage
 
 _TINY_DISPARITY = 1e-3
 """Disparities are clamped to this when the noise interval reaches zero, px."""
+_CLUSTER_REACH = 1.25
+"""Obstacle pixels up to this times ``max_range`` join the columns' clusters, whose
+ranges are then cut at ``max_range``: cutting the pixels themselves there would
+leave only the short-reading pixels of an obstacle near the limit."""
 
 
 @dataclass(frozen=True)
@@ -140,7 +148,7 @@ def compute_radial_map(
     h, w = k.shape
     origin = rays.position[:2].copy()
     d = d.astype(np.float64)
-    d_min = rays.fb / cfg.max_range
+    d_min = rays.fb / (_CLUSTER_REACH * cfg.max_range)
     with np.errstate(invalid="ignore", divide="ignore"):
         seen = d > d_min  # NaN (invalid) compares False
         depth = np.where(seen, rays.fb / np.where(seen, d, 1.0), np.inf)
@@ -152,9 +160,9 @@ def compute_radial_map(
             qz > 0, d + cfg.disparity_noise, np.maximum(d - cfg.disparity_noise, _TINY_DISPARITY)
         )
         height_low = rays.position[2] + rays.fb * qz / np.where(seen, d_low_end, 1.0)
-    seen &= dist <= cfg.max_range
+    seen &= dist <= _CLUSTER_REACH * cfg.max_range
     obstacle = seen & (height_low > cfg.min_height) & (height_low < body_height)
-    floor = seen & (height_low <= cfg.min_height)
+    floor = seen & (height_low <= cfg.min_height) & (dist <= cfg.max_range)
 
     # Per column, the nearest surface: the largest disparity at which at least
     # min_pixels obstacle pixels agree within the cluster tolerance; its
@@ -162,6 +170,8 @@ def compute_radial_map(
     rows, cols, d_col = nearest_cluster(
         np.where(obstacle, d, -np.inf), cfg.min_pixels, cfg.cluster_tolerance
     )
+    within = rays.fb / d_col * rays.q_horizontal[rows, cols] <= cfg.max_range
+    rows, cols, d_col = rows[within], cols[within], d_col[within]
     z = rays.fb / d_col
     pts = rays.position[:, None] + z[None, :] * rays.q[:, rows, cols]
 

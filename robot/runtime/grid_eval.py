@@ -24,14 +24,16 @@ neighbourhood.
 - missed obstacles: of the seen truly occupied cells, the fraction the grid
   marks free (the cell itself, no tolerance).
 
-The robot builds its grid in the odometry frame, the truth lives in the world
-frame; the two coincide at the start and drift apart with the odometry (in
-the simulator about 0.1 rad of heading per 3 m driven, so after a minute of
-driving walls seen early and late no longer line up). ``grid_precision``,
-``grid_recall`` and ``grid_missed_obstacles`` score the robot's own grid as
-it stands and so include the drift. To separate mapping quality from drift
-the evaluator builds a parallel grid from the same radial maps at the true
-poses and reports it under the same names with ``_true_pose`` appended.
+The robot builds its grid in the grid frame (the odometry frame corrected by
+the wall model's heading and/or the scan matcher, see
+:mod:`robot.mapping.occupancy`), the truth lives in the world frame; the two
+coincide at the start and drift apart with what the corrections miss (the
+simulator's odometry alone drifts by about 3.5 deg of heading per metre
+driven). ``grid_precision``, ``grid_recall`` and ``grid_missed_obstacles``
+score the robot's own grid as it stands and so include the drift. To
+separate mapping quality from drift the evaluator builds a parallel grid from
+the same radial maps at the true poses and reports it under the same names
+with ``_true_pose`` appended.
 
 Diagnostics (``grid_diagnostics``): the simulator renders walls and door
 leaves as planes on their centre lines while the true map (and the
@@ -41,8 +43,9 @@ with zero-thickness walls (``walls_as_rendered``) show the mapping without
 that mismatch. ``recall_by_view_m`` splits the true-pose recall by the
 nearest distance a seen obstacle cell was viewed from. When the wall model
 runs, ``model_pose`` scores a third grid built at its corrected pose (the
-model frame equals the odometry frame at the start), to show what that
-correction would do for the grid.
+model frame equals the odometry frame at the start); ``odometry_pose`` scores
+one built at the raw odometry pose (what the grid would be without any
+correction).
 """
 
 from __future__ import annotations
@@ -227,10 +230,14 @@ class GridEvaluator:
         self.truth_as_rendered = true_occupancy(walls_as_rendered(world), res, cfg.body.height)
         """The same with walls and door leaves as thin as rendered."""
         self.seen = SeenRaster(self.truth)
-        self.true_pose_mapper = OccupancyMapper(cfg.mapping.occupancy, self._head)
+        self.true_pose_mapper = OccupancyMapper(cfg.mapping.occupancy, self._head, localise=False)
         """The parallel grid built from the same radial maps at the true poses."""
-        self.model_pose_mapper = OccupancyMapper(cfg.mapping.occupancy, self._head)
+        self.model_pose_mapper = OccupancyMapper(cfg.mapping.occupancy, self._head, localise=False)
         """A grid built at the wall model's corrected poses (when it runs)."""
+        self.odometry_pose_mapper = OccupancyMapper(
+            cfg.mapping.occupancy, self._head, localise=False
+        )
+        """A grid built at the raw odometry poses."""
         self._model_updates = 0
         self._last_radial: RadialMap | None = None
         self._grid: OccupancyGrid | None = None
@@ -248,6 +255,7 @@ class GridEvaluator:
         if pose is None:
             return
         self.true_pose_mapper.update(radial, pose, radial.t)
+        self.odometry_pose_mapper.update(radial, snapshot.base.odom, radial.t)
         walls = snapshot.layers.get("walls")
         if isinstance(walls, WallModel):
             self.model_pose_mapper.update(radial, walls.pose, radial.t)
@@ -291,6 +299,9 @@ class GridEvaluator:
         model_grid = self.model_pose_mapper.grid
         if model_grid is not None and self._model_updates:
             diagnostics["model_pose"] = _keys(score_grid(model_grid, self.truth, seen), "")
+        odom_grid = self.odometry_pose_mapper.grid
+        if odom_grid is not None:
+            diagnostics["odometry_pose"] = _keys(score_grid(odom_grid, self.truth, seen), "")
         times = assembly.robot.pipeline.timings_ms().get("grid", [])
         out["grid_update_ms_median"] = round(float(np.median(times)), 3) if times else None
         out["grid_diagnostics"] = diagnostics

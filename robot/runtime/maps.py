@@ -2,7 +2,7 @@
 
 The occupancy grid of the run's last snapshot is written in the ROS
 map_server format (``map.yaml`` + ``map.pgm``, trinary, occupied_thresh
-0.65, free_thresh 0.196, origin in the odometry frame), so it opens in ROS
+0.65, free_thresh 0.196, origin in the grid frame), so it opens in ROS
 tools (map_server, RViz) and loads back with
 :func:`robot.mapping.occupancy.load_grid`.
 """

@@ -14,7 +14,6 @@ import numpy as np
 
 from robot.core.camera import Rig
 from robot.core.config import Config
-from robot.core.geometry import SE2
 from robot.core.messages import BaseState, SensorFrames
 from robot.mapping.free_space import (
     FreeSpace,
@@ -182,23 +181,33 @@ class RadialMapStage:
 
 
 class OccupancyStage:
-    """'radial' at the base's odometry pose -> 'grid' (OccupancyGrid, odometry frame).
+    """'radial' at the robot's pose -> 'grid' (OccupancyGrid, grid frame).
 
     The base state handed to the pipeline was read on the tick the images
     were captured (the simulator renders them at that instant), so its
-    odometry pose is the pose of the radial map.
+    odometry pose is the pose of the radial map. With
+    ``mapping.occupancy.wall_model_pose`` and the 'walls' layer present, the
+    wall model's pose (the odometry with its heading corrected by the walls)
+    predicts the grid pose instead of the raw odometry; the scan matcher, when
+    enabled, refines either. ``OccupancyGrid.correction`` maps odometry poses
+    into the grid frame.
     """
 
     name = "grid"
     cameras: tuple[str, ...] = ()
 
-    def __init__(self, mapper: OccupancyMapper) -> None:
+    def __init__(self, mapper: OccupancyMapper, wall_model_pose: bool = False) -> None:
         self.mapper = mapper
+        self.wall_model_pose = wall_model_pose
 
     def run(
         self, frames: SensorFrames, base: BaseState, t: float, layers: Mapping[str, Any]
     ) -> OccupancyGrid:
-        return self.mapper.update(layers["radial"], base.odom, frames.t)
+        walls = layers.get("walls") if self.wall_model_pose else None
+        # The wall model's current correction applied to this reading's odometry
+        # (its pose, when the model was updated from the same sensor set).
+        reference = walls.correction @ base.odom if isinstance(walls, WallModel) else None
+        return self.mapper.update(layers["radial"], base.odom, frames.t, reference)
 
     def reset(self) -> None:
         self.mapper.reset()
@@ -212,7 +221,10 @@ def dense_stages(config: Config, rig: Rig) -> list[PipelineStage]:
     return [
         DenseStereoStage(DenseStereo(config.perception.dense_stereo, head)),
         RadialMapStage(RadialMapper(config.perception.radial_map, head, config.body.height)),
-        OccupancyStage(OccupancyMapper(config.mapping.occupancy, head)),
+        OccupancyStage(
+            OccupancyMapper(config.mapping.occupancy, head),
+            config.mapping.occupancy.wall_model_pose,
+        ),
     ]
 
 
@@ -244,10 +256,14 @@ class ExploreTask:
         pose = walls.correction @ inputs.base.odom if isinstance(walls, WallModel) else None
         obstacles: list[OccupiedCells] = []
         if isinstance(grid, OccupancyGrid):
-            # The grid is kept in the odometry frame: the wall model's current
-            # correction brings it into the model frame (right for what was
-            # mapped recently, which is what matters near the robot).
-            to_model = walls.correction if isinstance(walls, WallModel) else SE2()
+            # Both frames start at the odometry frame: grid -> odometry -> model
+            # with the current corrections (right for what was mapped recently,
+            # which is what matters near the robot).
+            to_model = (
+                walls.correction @ grid.correction.inverse()
+                if isinstance(walls, WallModel)
+                else grid.correction.inverse()
+            )
             obstacles.append(FramedGrid(grid.occupied, grid.origin, grid.resolution, to_model))
         closed = None
         if isinstance(walls, WallModel):

@@ -127,6 +127,19 @@ def test_column_without_obstacle_is_free_up_to_its_free_extent(cfg, head) -> Non
     assert grid.unknown[cell(grid, 4.3, 0.0)]
 
 
+def test_column_seen_free_to_the_range_limit_is_free_to_it(cfg, head) -> None:
+    """The view ends at the radial map's range limit, not at an obstacle: no margin."""
+    mapper = OccupancyMapper(cfg, head)
+    limit = fan(np.inf, free=4.5)
+    limit = dataclasses.replace(limit, max_range=4.5)
+    grid = run(mapper, limit, 10)
+    assert grid.free[cell(grid, 4.3, 0.0)]  # not 2 sigma (0.3 m) short of it
+    assert grid.unknown[cell(grid, 4.7, 0.0)]
+    capped = run(OccupancyMapper(cfg, head), fan(np.inf, free=6.0), 10)  # limit 6 m
+    assert capped.free[cell(capped, cfg.max_range - 0.1, 0.0)]
+    assert capped.unknown[cell(capped, cfg.max_range + 0.1, 0.0)]
+
+
 def test_obstacles_beyond_max_range_add_nothing(cfg, head) -> None:
     mapper = OccupancyMapper(cfg, head)
     far = cfg.max_range + 0.5

@@ -112,6 +112,24 @@ def test_far_obstacles_are_ignored(
     assert np.all(rm.free_range <= rm_cfg.max_range)
 
 
+def test_an_obstacle_just_within_the_range_limit_keeps_its_far_pixels(
+    head: TrinocularHead, rm_cfg: RadialMapConfig, config: Config
+) -> None:
+    """Noisy pixels of a wall just inside max_range that read beyond it still count:
+    the range is not biased short by the cut (which applies to the column's range)."""
+    wall_x = rm_cfg.max_range - 0.1
+    d = _scene_disparity(head, wall_x, floor=False)
+    rng = np.random.default_rng(4)
+    noisy = (d + rng.normal(0.0, 0.15, d.shape)).astype(np.float32)
+    rm = compute_radial_map(noisy, head, rm_cfg, config.body.height)
+    centre = slice(head.intrinsics.width // 2 - 20, head.intrinsics.width // 2 + 20)
+    expected = _expected_wall_range(head, wall_x)[centre]
+    got = rm.range[centre]
+    assert np.isfinite(got).all() and np.all(got <= rm_cfg.max_range)
+    # The robust column maximum reads short by a fraction of a pixel, not by the cut.
+    assert np.median(expected - got) < 0.1
+
+
 def test_a_few_stray_pixels_are_not_an_obstacle(
     head: TrinocularHead, rm_cfg: RadialMapConfig, config: Config
 ) -> None:

@@ -120,7 +120,8 @@ def test_headless_report_has_the_grid_figures() -> None:
     assert report["grid_update_ms_median"] > 0
     assert math.isfinite(report["grid_recall_true_pose"])
     diag = report["grid_diagnostics"]
-    assert set(diag) >= {"walls_as_rendered", "recall_by_view_m"}
+    assert set(diag) >= {"walls_as_rendered", "recall_by_view_m", "odometry_pose"}
+    assert 0.0 <= diag["odometry_pose"]["grid_recall"] <= 1.0
     # Wall-clock figures aside, the report is a function of the seed.
     again = run_headless(cfg, task="drive", duration=2.0).report
     assert comparable(again) == comparable(report)
