@@ -7,6 +7,7 @@ which file and which entry to fix.
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 
@@ -48,3 +49,23 @@ class CalibrationError(InputError):
 
 class DeviceError(RobotError):
     """A hardware device is missing, unplugged or speaks garbage."""
+
+
+def check_stage_input(
+    where: str, name: str, value: object, cls: type, what: str | None = None
+) -> None:
+    """Raise ValueError naming ``where`` and ``name`` unless ``value`` is a ``cls``
+    (``what`` words the expected type, default "a <class name>").
+
+    Stages call this on their inputs so that a wrong message type fails at
+    the stage boundary with a clear message, not deep inside numpy.
+    """
+    if not isinstance(value, cls):
+        expected = what if what is not None else f"a {cls.__name__}"
+        raise ValueError(f"{where}: {name} must be {expected}, got {type(value).__name__}")
+
+
+def check_stage_time(where: str, t: float) -> None:
+    """Raise ValueError naming ``where`` unless the stage time ``t`` is finite."""
+    if not math.isfinite(t):
+        raise ValueError(f"{where}: time t must be finite, got {t}")

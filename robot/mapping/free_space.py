@@ -77,6 +77,7 @@ from numpy.typing import NDArray
 
 from robot.core.camera import TrinocularHead
 from robot.core.config import EdgeConfig, EdgeStereoConfig, FreeSpaceConfig
+from robot.core.errors import check_stage_input, check_stage_time
 from robot.core.geometry import SE2, polygon_area
 from robot.core.gridmap import FREE as GRID_FREE
 from robot.core.gridmap import OCCUPIED as GRID_OCCUPIED
@@ -441,16 +442,9 @@ class FreeSpaceMapper:
     ) -> FreeSpace:
         """Integrate one view seen from ``pose`` (model frame) at time ``t``;
         ``low`` are the view's low obstacles (:func:`low_obstacles`), robot frame."""
-        if not isinstance(matches, EdgeMatches):
-            raise ValueError(
-                f"FreeSpaceMapper.update: expected EdgeMatches, got {type(matches).__name__}"
-            )
-        if not isinstance(pose, SE2):
-            raise ValueError(
-                f"FreeSpaceMapper.update: pose must be an SE2, got {type(pose).__name__}"
-            )
-        if not math.isfinite(t):
-            raise ValueError(f"FreeSpaceMapper.update: time must be finite, got {t}")
+        check_stage_input("FreeSpaceMapper.update", "matches", matches, EdgeMatches)
+        check_stage_input("FreeSpaceMapper.update", "pose", pose, SE2, "an SE2")
+        check_stage_time("FreeSpaceMapper.update", t)
         cfg = self.cfg
         self._t = float(t)
         view = view_polygon(matches, self.head, cfg, self._pass_width)

@@ -78,7 +78,7 @@ from scipy.special import ndtr
 
 from robot.core.camera import TrinocularHead
 from robot.core.config import OccupancyConfig
-from robot.core.errors import MapError
+from robot.core.errors import MapError, check_stage_input, check_stage_time
 from robot.core.geometry import SE2
 from robot.core.gridmap import FREE, OCCUPIED, UNKNOWN, GridMap, load_ros_map, save_ros_map
 from robot.mapping.scan_match import (
@@ -563,16 +563,9 @@ class OccupancyMapper:
         prediction is matched against the grid (when localising), and the
         reading placed at the resulting grid-frame pose.
         """
-        if not isinstance(radial, RadialMap):
-            raise ValueError(
-                f"OccupancyMapper.update: expected a RadialMap, got {type(radial).__name__}"
-            )
-        if not isinstance(odom_pose, SE2):
-            raise ValueError(
-                f"OccupancyMapper.update: odom_pose must be an SE2, got {type(odom_pose).__name__}"
-            )
-        if not math.isfinite(t):
-            raise ValueError(f"OccupancyMapper.update: t must be finite, got {t}")
+        check_stage_input("OccupancyMapper.update", "radial", radial, RadialMap)
+        check_stage_input("OccupancyMapper.update", "odom_pose", odom_pose, SE2, "an SE2")
+        check_stage_time("OccupancyMapper.update", t)
         w = radial.width
         for name in ("bearing", "range", "free_range"):
             a = getattr(radial, name)
@@ -585,10 +578,8 @@ class OccupancyMapper:
         if (radial.range < 0).any() or (radial.free_range < 0).any():
             raise ValueError("OccupancyMapper.update: radial map ranges must be >= 0")
 
-        if reference is not None and not isinstance(reference, SE2):
-            raise ValueError(
-                f"OccupancyMapper.update: reference must be an SE2, got {type(reference).__name__}"
-            )
+        if reference is not None:
+            check_stage_input("OccupancyMapper.update", "reference", reference, SE2, "an SE2")
         self._referenced |= reference is not None
         pose = self._localise(radial, odom_pose if reference is None else reference)
         self._correction = pose @ odom_pose.inverse()

@@ -78,6 +78,7 @@ from numpy.typing import NDArray
 
 from robot.core.camera import TrinocularHead
 from robot.core.config import WallModelConfig
+from robot.core.errors import check_stage_input, check_stage_time
 from robot.core.geometry import SE2, wrap_angle
 from robot.perception.edge_stereo import EdgeMatches
 
@@ -681,16 +682,9 @@ class WallMapper:
         ``image`` is the reference image of the view (optional): with it a door's
         jambs must continue down towards the floor (a poster hangs higher).
         """
-        if not isinstance(matches, EdgeMatches):
-            raise ValueError(
-                f"WallMapper.update: expected EdgeMatches, got {type(matches).__name__}"
-            )
-        if not isinstance(odom_pose, SE2):
-            raise ValueError(
-                f"WallMapper.update: odom_pose must be an SE2, got {type(odom_pose).__name__}"
-            )
-        if not math.isfinite(t):
-            raise ValueError(f"WallMapper.update: time must be finite, got {t}")
+        check_stage_input("WallMapper.update", "matches", matches, EdgeMatches)
+        check_stage_input("WallMapper.update", "odom_pose", odom_pose, SE2, "an SE2")
+        check_stage_time("WallMapper.update", t)
         if image is not None and (
             not isinstance(image, np.ndarray) or image.ndim != 2 or image.dtype != np.uint8
         ):

@@ -44,7 +44,6 @@ right image at ``u_ref - d`` with ``d = fx * baseline / Z``.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -53,6 +52,7 @@ from scipy.optimize import linear_sum_assignment
 
 from robot.core.camera import TrinocularHead
 from robot.core.config import EdgeConfig, EdgeStereoConfig, PerceptionConfig
+from robot.core.errors import check_stage_input, check_stage_time
 from robot.core.messages import SensorFrames
 from robot.perception.edges import EdgeList, check_grey_image, detect_image_edges
 
@@ -879,12 +879,8 @@ class EdgeStereo:
 
     def update(self, frames: SensorFrames, t: float) -> EdgeMatches:
         """Edge matches of the stereo pair in ``frames`` (stamped with ``frames.t``)."""
-        if not isinstance(frames, SensorFrames):
-            raise ValueError(
-                f"EdgeStereo.update: expected SensorFrames, got {type(frames).__name__}"
-            )
-        if not math.isfinite(t):
-            raise ValueError(f"EdgeStereo.update: time must be finite, got {t}")
+        check_stage_input("EdgeStereo.update", "frames", frames, SensorFrames)
+        check_stage_time("EdgeStereo.update", t)
         check_grey_image(frames.ref, "EdgeStereo.update: frames.ref")
         check_grey_image(frames.right, "EdgeStereo.update: frames.right")
         return match_frame(frames.ref, frames.right, self.edge_cfg, self.cfg, self.head, frames.t)

@@ -69,6 +69,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from robot.core.config import ExploreConfig, LimitsConfig
+from robot.core.errors import check_stage_time
 from robot.core.geometry import SE2, wrap_angle
 from robot.core.messages import VelocityCommand
 from robot.mapping.free_space import FreeSpace
@@ -234,8 +235,7 @@ class ExplorePlanner:
         ``closed`` (K, 2, 2): segments known to be solid (the wall model's
         walls and closed doors); no frontier lies across them.
         """
-        if not math.isfinite(t):
-            raise ValueError(f"ExplorePlanner.update: time must be finite, got {t}")
+        check_stage_time("ExplorePlanner.update", t)
         st = self._state
         self._closed = np.zeros((0, 2, 2)) if closed is None else np.asarray(closed, float)
         self._plans = 0

@@ -374,7 +374,7 @@ def test_reset_forgets(cfg, head) -> None:
 def test_bad_input_is_named(cfg, head) -> None:
     mapper = OccupancyMapper(cfg, head)
     good = fan(3.0)
-    with pytest.raises(ValueError, match="expected a RadialMap"):
+    with pytest.raises(ValueError, match="radial must be a RadialMap"):
         mapper.update("radial", SE2(), 0.0)  # type: ignore[arg-type]
     with pytest.raises(ValueError, match="odom_pose must be an SE2"):
         mapper.update(good, (0, 0, 0), 0.0)  # type: ignore[arg-type]
