@@ -274,13 +274,14 @@ mapping:
     range_bias: 0.08          # px: residual near bias of the radial map (sim: +0.08 px measured)
     min_range_sigma: 0.03     # m
     obstacle_depth: 0.2       # m behind a seen surface taken as solid
+    hit_full_range: 3.0       # m; farther obstacles give evidence falling as 1/range^2 (sim: fewer false cells)
     hit_sigmas: 2.0           # uncertainty region from 2 sigma before the obstacle
     hit_logodds: 0.85         # largest gain of one reading (p 0.7)
     miss_logodds: 0.4         # loss of one reading plainly before the obstacle (p 0.4)
     min_evidence: 0.1         # weaker changes are dropped
     evidence_repeats: 4.0     # one reading's change e takes a cell at most to 4 e
     edge_columns: 3           # columns each side searched for an occluding edge
-    edge_jump: 0.4            # m: obstacles this far behind such an edge are mixed pixels
+    edge_jump: 0.2            # m: obstacles this far behind such an edge are mixed pixels
     min_logodds: -2.0         # clamp: p >= 0.12, so a freed cell can turn occupied
     max_logodds: 2.5          # clamp: p <= 0.92, so an obstacle that leaves clears
     occupied_threshold: 0.65  # p above: obstacle (ROS map_server default)

@@ -757,6 +757,9 @@ class OccupancyConfig:
     obstacle_depth: float = spec(gt=0.0, le=2.0)
     """How far an obstacle is taken to extend behind its seen surface, m (0..2);
     farther behind, a reading says nothing (occluded)."""
+    hit_full_range: float = spec(gt=0.0, le=100.0)
+    """Obstacle evidence of readings farther than this falls with the square of
+    their range (their surface is known only that well), m."""
     hit_sigmas: float = spec(ge=0.5, le=5.0)
     """The obstacle's uncertainty region starts this many range sigmas before the
     expected range and ends obstacle_depth behind it; nearer, the ray is plainly
@@ -778,7 +781,8 @@ class OccupancyConfig:
     edge_jump: float = spec(gt=0.0, le=10.0)
     """An obstacle farther than one within edge_columns by more than this lies just
     beyond an occluding edge, where stereo windows mix foreground and background
-    depths: it adds no obstacle evidence (its ray still frees space up to it), m (0..10)."""
+    depths: it adds no obstacle evidence and its ray frees space only up to the
+    occluder's range less the margin, m (0..10)."""
     min_logodds: float = spec(ge=-20.0, lt=0.0)
     """Lower clamp of a cell's log-odds (-20..0): bounds how sure a cell can become
     free, so that it turns occupied again when something moves in."""

@@ -40,9 +40,16 @@ The inverse sensor model of a reading, per image column:
   is occupied when an obstacle reaches into any part of it, as in the true
   map). A cell several columns touch takes the largest change: an obstacle
   seen by one column is not erased by its neighbour's ray.
-- Readings beyond ``max_range`` and obstacles just beyond an occluding edge
-  (stereo windows there mix foreground and background depths) add no
-  obstacle evidence.
+- Readings beyond ``max_range`` add nothing. A column just beyond an
+  occluding edge (its range exceeds a neighbour's within ``edge_columns`` by
+  more than ``edge_jump``: stereo windows there mix foreground and background
+  depths) adds no obstacle evidence and is freed only up to the occluder's
+  range less the margin, so its mixed reading neither invents an obstacle
+  behind the edge nor frees the occluder's cells.
+- Range-weighted hits: beyond ``hit_full_range`` a reading's obstacle evidence
+  falls with the square of its range (as its range uncertainty grows), so a
+  far obstacle takes several consistent readings to mark, while free
+  evidence keeps its weight.
 
 Readings at 10 Hz from nearly one viewpoint are far from independent: a
 change ``e`` takes a cell no further than ``evidence_repeats * e``
@@ -322,13 +329,20 @@ def ray_logodds(
     return np.where(q < 0.5, np.log(p / (1.0 - p)), occupied)
 
 
-def beyond_edge(r: NDArray[np.float64], columns: int, jump: float) -> NDArray[np.bool_]:
-    """(W,) columns whose range ``r`` (m, inf = none) exceeds that of a column within
-    ``columns`` on either side by more than ``jump``: just beyond an occluding edge."""
+def nearest_neighbour_range(r: NDArray[np.float64], columns: int) -> NDArray[np.float64]:
+    """(W,) the smallest range (m, inf = none) among the ``columns`` columns on
+    either side of each column (the column itself excluded)."""
     nearest = np.full_like(r, np.inf)
     for k in range(1, columns + 1):
         nearest[k:] = np.minimum(nearest[k:], r[:-k])
         nearest[:-k] = np.minimum(nearest[:-k], r[k:])
+    return nearest
+
+
+def beyond_edge(r: NDArray[np.float64], columns: int, jump: float) -> NDArray[np.bool_]:
+    """(W,) columns whose range ``r`` (m, inf = none) exceeds that of a column within
+    ``columns`` on either side by more than ``jump``: just beyond an occluding edge."""
+    nearest = nearest_neighbour_range(r, columns)
     with np.errstate(invalid="ignore"):
         return np.isfinite(r) & (r - nearest > jump)
 
@@ -385,10 +399,16 @@ def rasterise(
     # not at an obstacle: free up to it (within max_range) without the margin.
     limit = ~has & (radial.free_range >= radial.max_range - cfg.hit_sigmas * sigma)
     end[limit] = np.minimum(radial.free_range[limit], cfg.max_range)
+    # Just beyond an occluding edge the stereo windows mix the occluder's depth
+    # with the background's: such a column is free only up to the occluder.
+    occluder = nearest_neighbour_range(np.where(has, r, np.inf), cfg.edge_columns)
+    with np.errstate(invalid="ignore"):
+        mixed = has & (r - occluder > cfg.edge_jump)
+    end[mixed] = occluder[mixed] - cfg.hit_sigmas * range_sigma(occluder[mixed], fb, cfg)
     end = np.maximum(end, near)
     end[~np.isfinite(end)] = near
 
-    hc = np.flatnonzero(has & ~beyond_edge(r, cfg.edge_columns, cfg.edge_jump))
+    hc = np.flatnonzero(has & ~mixed)
     hx = hy = hv = np.zeros(0)
     if hc.size:
         lo = np.maximum(r[hc] - cfg.hit_sigmas * sigma[hc], 0.0)
@@ -400,6 +420,8 @@ def rasterise(
         hy = (o[1] + dist * s[hc, None]).ravel()
         reach = 0.5 * res * (np.abs(c[hc]) + np.abs(s[hc]))
         value = ray_logodds(dist + reach[:, None], r[hc, None], sigma[hc, None], cfg)
+        weight = np.minimum(1.0, (cfg.hit_full_range / r[hc]) ** 2)
+        value = np.where(value > 0.0, value * weight[:, None], value)
         value[np.abs(value) < cfg.min_evidence] = 0.0
         hv = value.ravel()
 

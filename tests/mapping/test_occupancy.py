@@ -234,6 +234,37 @@ def test_mixed_pixels_beyond_an_occluding_edge_add_no_obstacle() -> None:
     assert not beyond_edge(r, 0, 0.4).any()
 
 
+def test_a_mixed_column_is_free_only_up_to_its_occluder(cfg, head) -> None:
+    """Beyond an occluding edge (a person at 2 m, the wall at 4 m) a column that
+    reads 2.5 m (mixed pixels) frees nothing of the person and marks nothing."""
+    r = np.full(61, 4.0)
+    r[25:31] = 2.0  # the occluder, columns 25-30
+    r[31] = 2.5  # the mixed column just beyond its edge
+    mapper = OccupancyMapper(cfg, head)
+    grid = run(mapper, fan(list(r)), 10)
+    bearing = math.radians(np.linspace(10.0, -10.0, 61)[31])
+    along = np.array([math.cos(bearing), math.sin(bearing)])
+    assert not grid.occupied[cell(grid, *(2.52 * along))]
+    assert not grid.free[cell(grid, *(2.1 * along))]  # behind the occluder's range
+    assert grid.free[cell(grid, *(1.5 * along))]
+    plain = OccupancyMapper(dataclasses.replace(cfg, edge_columns=0), head)
+    g0 = run(plain, fan(list(r)), 10)
+    assert g0.occupied[cell(g0, *(2.52 * along))]  # without the rule: a false obstacle
+
+
+def test_far_obstacles_need_more_evidence(cfg, head) -> None:
+    """Beyond hit_full_range one reading's obstacle evidence falls as 1/range^2."""
+    near_cfg = dataclasses.replace(cfg, hit_full_range=2.0, max_range=6.0)
+    far = OccupancyMapper(near_cfg, head)
+    grid1 = run(far, fan(4.0), 1)
+    full = OccupancyMapper(dataclasses.replace(near_cfg, hit_full_range=100.0), head)
+    grid2 = run(full, fan(4.0), 1)
+    c = cell(grid1, 4.1, 0.0)
+    assert 0.0 < grid1.log_odds[c] < grid2.log_odds[c]
+    assert grid1.log_odds[c] == pytest.approx(grid2.log_odds[c] * (2.0 / 4.0) ** 2, rel=1e-5)
+    assert run(far, fan(4.0), 20).occupied[c]  # repeated readings still mark it
+
+
 def test_near_limit_of_the_default_head(head) -> None:
     # Camera 1.15 m up, lowest row 179 px below the horizon with fy 160.
     slope = (head.intrinsics.height - 1 - head.intrinsics.cy) / head.intrinsics.fy
