@@ -162,6 +162,7 @@ def build(
             np.random.default_rng(rng_tasks.integers(2**63)),
             backoff_speed=0.5 * config.limits.max_speed,
             turn_rate=math.radians(config.limits.max_turn_rate_deg),
+            settle=config.planning.explore.settle_time,
         )
 
     tasks: dict[str, TaskFactory] = {"drive": drive_task}

@@ -85,6 +85,8 @@ class ScriptedDrive:
     It stands in for a person at the controls in headless runs: it drives
     blind (it does not look at the images), so it will touch walls; the
     bumpers and the safety layer must keep it from passing through them.
+    It first stands still for ``settle`` seconds, as the explorer does, so
+    the wall model takes its start views from the exact start pose.
     """
 
     name = "drive"
@@ -96,10 +98,15 @@ class ScriptedDrive:
         *,
         backoff_speed: float,
         turn_rate: float,
+        settle: float = 0.0,
     ) -> None:
         if not script:
             raise ValueError("ScriptedDrive needs at least one segment")
+        if not (settle >= 0.0 and math.isfinite(settle)):
+            raise ValueError(f"ScriptedDrive: settle must be a finite time >= 0 s, got {settle}")
         self._script = script
+        self._settle = settle
+        self._t0: float | None = None
         self._rng = rng
         self._backoff_speed = backoff_speed
         self._turn_rate = turn_rate
@@ -111,6 +118,10 @@ class ScriptedDrive:
 
     def update(self, inputs: TaskInputs) -> TaskOutput:
         t = inputs.t
+        if self._t0 is None:
+            self._t0 = t
+        if t - self._t0 < self._settle:
+            return TaskOutput(VelocityCommand.stop(), "standing still for the start views")
         if inputs.base.bumpers.any and not self._recovery:
             self._bumps += 1
             turn = self._turn_rate if self._rng.random() < 0.5 else -self._turn_rate
