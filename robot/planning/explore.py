@@ -875,8 +875,8 @@ class ExplorePlanner:
             within = np.array([min(1, path.shape[0] - 1)])
         for m in within[::-1]:
             end = path[m]
-            if float(np.linalg.norm(end - here)) < 1e-9:
-                continue
+            if float(np.linalg.norm(end - here)) < cfg.arrive_distance:
+                continue  # no progress: it would arrive at once and plan again
             if raster.swept_clear(clear, free.origin, free.resolution, here, end, self._required):
                 return end.copy()
         return None

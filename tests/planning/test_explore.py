@@ -343,3 +343,18 @@ def test_moves_straight_along_a_ragged_corridor(config: Config) -> None:
         turned += abs(math.remainder(drive.pose.theta - before, 2 * math.pi))
     assert drive.pose.x > 8.0, drive.pose
     assert turned < math.radians(30), math.degrees(turned)
+
+
+def test_a_step_shorter_than_arriving_is_no_step(planner: ExplorePlanner) -> None:
+    """A straight move that would end within ``arrive_distance`` makes no
+    progress (the robot would arrive at once and plan again forever)."""
+    mask = disc((80, 80), (2.0, 2.0), 1.5)
+    free = make_free(mask, 0.0)
+    clear = raster.clearance(mask, RES)
+    here = np.array([2.0, 2.0])
+    tiny = planner.cfg.arrive_distance * 0.5
+    path = np.array([here, here + [tiny, 0.0]])
+    assert planner._waypoint(path, free, clear, SE2(2.0, 2.0, 0.0)) is None
+    far = np.array([here, here + [0.5, 0.0]])
+    end = planner._waypoint(far, free, clear, SE2(2.0, 2.0, 0.0))
+    assert end is not None and float(np.linalg.norm(end - here)) >= planner.cfg.arrive_distance
