@@ -42,6 +42,11 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.ndimage import distance_transform_edt, gaussian_filter
 
+try:
+    import numba
+except ImportError:  # pragma: no cover - exercised only where numba is absent
+    numba = None
+
 from robot.core.camera import MountedCamera, Rig
 from robot.core.config import SimConfig
 from robot.core.errors import InputError
@@ -837,21 +842,52 @@ _TABLE_INDEX = {name: i for i, name in enumerate(_TABLE_FIELDS)}
 
 @dataclass
 class _PixelMap:
-    """One camera's per-pixel texture lookup at one pose."""
+    """One camera's per-pixel texture lookup at one pose.
+
+    The compiled path stores what every pixel sees as its row of the group's
+    (K + 2, W) tables (``label``) and derives the per-pixel gain, kind and
+    depth from it on demand; the numpy path stores those arrays directly.
+    """
 
     mapx: NDArray[np.float32]
     mapy: NDArray[np.float32]
     """(H, W) atlas coordinates of each pixel."""
-    gain: NDArray[np.float32]
-    """(H, W) shading factor of each pixel."""
-    is_h: NDArray[np.bool_]
-    """Column-major (W, H), as the rest: pixels that see a horizontal face
-    (floor, ceiling, a top)."""
-    t_pix: NDArray[np.float32]
-    """Depth of the vertical face each pixel sees (inf elsewhere), m."""
     top_px: NDArray[np.intp]
-    """Flat (column-major) indices of the pixels that see a top face."""
+    """Flat (row-major, increasing) indices of the pixels that see a top face."""
     top_depth: NDArray[np.float32]
+    label: NDArray[np.int16] | None = None
+    """(W, H) table row each pixel sees (column-major), or None."""
+    tables: tuple[NDArray[np.float32], NDArray[np.float32], NDArray[np.float32]] | None = None
+    """The group's (K + 2, W) gain, kind and depth tables ``label`` indexes."""
+    pixel_gain: NDArray[np.float32] | None = None
+    pixel_is_h: NDArray[np.bool_] | None = None
+    pixel_t: NDArray[np.float32] | None = None
+
+    def _lookup(self, i: int) -> NDArray[np.float32]:
+        assert self.label is not None and self.tables is not None
+        cols = np.arange(self.label.shape[0])[None, :]
+        return self.tables[i][self.label.T, cols]
+
+    @property
+    def gain(self) -> NDArray[np.float32]:
+        """(H, W) shading factor of each pixel."""
+        if self.pixel_gain is None:
+            self.pixel_gain = self._lookup(0)
+        return self.pixel_gain
+
+    @property
+    def is_h(self) -> NDArray[np.bool_]:
+        """(H, W) pixels that see a horizontal face (floor, ceiling, a top)."""
+        if self.pixel_is_h is None:
+            self.pixel_is_h = self._lookup(1) == _HORIZONTAL
+        return self.pixel_is_h
+
+    @property
+    def t_pix(self) -> NDArray[np.float32]:
+        """(H, W) depth of the vertical face each pixel sees (inf elsewhere), m."""
+        if self.pixel_t is None:
+            self.pixel_t = self._lookup(2)
+        return self.pixel_t
 
 
 @dataclass
@@ -973,20 +1009,9 @@ class Renderer:
     ) -> NDArray[np.uint8]:
         """Grey image (H, W) uint8 of stereo camera ``name`` (ref, right, top) at
         time ``t`` (s: the brightness change), noise drawn from ``rng``."""
-        view = self._view(name)
-        if name == "colour":
-            raise ValueError("Renderer.grey: 'colour' is the colour camera; use colour()")
-        pm = self._maps(self._as_cast(at), view)
-        img = cv2.remap(
-            self.scene.atlas.grey,
-            pm.mapx,
-            pm.mapy,
-            cv2.INTER_LINEAR,
-            borderMode=cv2.BORDER_REPLICATE,
-        )
-        b = self._brightness(t)
-        out = cv2.multiply(img, pm.gain if b == 1.0 else pm.gain * np.float32(b), dtype=cv2.CV_32F)
-        return self._finish(out, rng)
+        view = self._grey_view(name)
+        rc = self._as_cast(at)
+        return self._grey(view, rc, t, self._noise_slice(view.width * view.height, rng))
 
     def colour(self, at: SE2 | RayCast, t: float, rng: np.random.Generator) -> NDArray[np.uint8]:
         """RGB image (H, W, 3) uint8 of the colour camera at time ``t``."""
@@ -1009,11 +1034,11 @@ class Renderer:
         view = self._view(name)
         rc = self._as_cast(at)
         pm = self._maps(rc, view)
-        depth = np.where(pm.is_h, view.bg_depth_t, pm.t_pix)
+        depth = np.where(pm.is_h, view.bg_depth_t.T, pm.t_pix)
         if pm.top_px.size:
-            depth.ravel()[pm.top_px] = pm.top_depth
+            depth.flat[pm.top_px] = pm.top_depth
         depth[~(depth < 1e5)] = np.inf
-        return cv2.transpose(depth.astype(np.float32, copy=False))
+        return np.ascontiguousarray(depth, dtype=np.float32)
 
     def render(self, pose: SE2, t: float, rng: np.random.Generator) -> RenderedViews:
         """Every world camera at ``pose``: ref, right, top (or None) and colour."""
@@ -1072,11 +1097,48 @@ class Renderer:
             return 1.0
         return 1.0 + self.brightness_change * math.sin(2 * math.pi * t / self.brightness_period)
 
-    def _finish(self, img: NDArray[np.float32], rng: np.random.Generator) -> NDArray[np.uint8]:
+    def _grey_view(self, name: str) -> _View:
+        view = self._view(name)
+        if name == "colour":
+            raise ValueError("Renderer.grey: 'colour' is the colour camera; use colour()")
+        return view
+
+    def _grey(
+        self, view: _View, rc: RayCast, t: float, noise: NDArray[np.float32]
+    ) -> NDArray[np.uint8]:
+        """Grey image of ``view`` from ``rc`` at time ``t`` with this noise (or none)."""
+        pm = self._maps(rc, view)
+        img = cv2.remap(
+            self.scene.atlas.grey,
+            pm.mapx,
+            pm.mapy,
+            cv2.INTER_LINEAR,
+            borderMode=cv2.BORDER_REPLICATE,
+        )
+        b = self._brightness(t)
+        if pm.label is None or pm.tables is None:
+            gain = pm.gain if b == 1.0 else pm.gain * np.float32(b)
+            return self._add_noise(cv2.multiply(img, gain, dtype=cv2.CV_32F), noise)
+        # The same products per pixel, taken from the table each pixel sees.
+        gain_t = pm.tables[0] if b == 1.0 else pm.tables[0] * np.float32(b)
+        out = np.empty_like(img)
+        _k_shade(img, pm.label, gain_t, noise, out)
+        return out
+
+    def _noise_slice(self, n: int, rng: np.random.Generator) -> NDArray[np.float32]:
+        """``n`` noise values from the pool at a random offset (none without noise)."""
         if self.noise_sigma > 0.0:
-            n = img.size
             off = int(rng.integers(0, len(self._noise) - n))
-            img += self._noise[off : off + n].reshape(img.shape)
+            return self._noise[off : off + n]
+        return self._noise[:0]
+
+    def _finish(self, img: NDArray[np.float32], rng: np.random.Generator) -> NDArray[np.uint8]:
+        return self._add_noise(img, self._noise_slice(img.size, rng))
+
+    def _add_noise(self, img: NDArray[np.float32], noise: NDArray[np.float32]) -> NDArray[np.uint8]:
+        """``img`` plus ``noise`` (when not empty), rounded and saturated to uint8."""
+        if noise.size:
+            img += noise.reshape(img.shape)
         # Round and saturate to 0..255 (negatives clipped first: convertScaleAbs takes |x|).
         return cv2.convertScaleAbs(cv2.max(img, 0.0))
 
@@ -1160,8 +1222,13 @@ class Renderer:
         order = order[np.isfinite(t_all[order])]
         col, t = col_all[order], t_all[order]
         full = h["full"][order]
+        # Nearest floor-to-ceiling hit per column: the hits are sorted by column,
+        # then depth, so it is the first full hit of each column.
         t_full = np.full(w, np.inf)
-        np.minimum.at(t_full, col[full], t[full])
+        fc, ft = col[full], t[full]
+        first = np.ones(fc.shape[0], dtype=bool)
+        first[1:] = fc[1:] != fc[:-1]
+        t_full[fc[first]] = ft[first]
         keep = t <= t_full[col]
         sel = order[keep]
         col, t = col[keep], t[keep]
@@ -1229,17 +1296,25 @@ class Renderer:
         return out
 
     def _maps(self, rc: RayCast, view: _View) -> _PixelMap:
-        """Per-pixel atlas lookup (mapx, mapy) and gain of ``view``.
+        """Per-pixel atlas lookup (mapx, mapy) and gain of ``view`` (cached per cast).
 
-        Pixels are laid out column-major, (W, H): each image column is one
-        run-length coded list of layers, expanded by repetition.
+        Compiled (:func:`_k_fill_maps`) when numba is installed; the numpy
+        implementation (:meth:`_maps_numpy`) is the reference it equals bit
+        for bit.
         """
         cached = rc.maps.get(view.name)
         if cached is not None:
             return cached
-        gc = rc.groups[view.group]
-        h, w = view.height, view.width
-        k = gc.layers
+        pm = self._maps_numpy(rc, view) if numba is None else self._maps_compiled(rc, view)
+        rc.maps[view.name] = pm
+        return pm
+
+    def _spans(
+        self, gc: _GroupCast, view: _View
+    ) -> tuple[NDArray[np.int32], NDArray[np.int32], int]:
+        """First and one-past-last row (K, W) each layer covers in ``view``; the
+        first row that sees the floor."""
+        h, k = view.height, gc.layers
         zc, cy, fy = view.zc, view.cy, view.fy
         split = int(np.count_nonzero(~view.below))  # first row that sees the floor
         with np.errstate(divide="ignore", invalid="ignore"):
@@ -1255,6 +1330,66 @@ class Renderer:
         start = np.clip(np.floor(lo) + 1, 0, h).astype(np.int32)
         stop = np.clip(np.floor(hi) + 1, 0, h).astype(np.int32)
         stop = np.where(empty, start, np.maximum(stop, start))
+        return start, stop, split
+
+    def _maps_compiled(self, rc: RayCast, view: _View) -> _PixelMap:
+        """:meth:`_maps_numpy` with the per-pixel work in one compiled pass."""
+        gc = rc.groups[view.group]
+        h, w = view.height, view.width
+        if gc.layers + 2 > np.iinfo(np.int16).max:  # pragma: no cover - never in practice
+            return self._maps_numpy(rc, view)
+        start, stop, split = self._spans(gc, view)
+        inv_p = np.float32(1.0 / HORIZONTAL_PERIOD)
+        with np.errstate(invalid="ignore", over="ignore"):
+            ay = gc.ay0 + np.float32(view.zc) * gc.sy
+            by = gc.t * gc.sy
+        mapx = np.empty((h, w), np.float32)
+        mapy = np.empty((h, w), np.float32)
+        label = np.empty((w, h), np.int16)
+        _k_fill_maps(
+            start,
+            stop,
+            split,
+            gc.ax,
+            ay,
+            by,
+            gc.kind,
+            view.rowfac_t[0],
+            view.bg_depth_t[0],
+            view.bg_ox_t[0],
+            view.bg_oy_t[0],
+            view.bg_scale_t[0],
+            np.float32(gc.px * inv_p),
+            np.float32(gc.py * inv_p),
+            np.ascontiguousarray(gc.dxw[0] * inv_p),
+            np.ascontiguousarray(gc.dyw[0] * inv_p),
+            mapx,
+            mapy,
+            label,
+        )
+        top_px = np.zeros(0, np.intp)
+        top_depth = np.zeros(0, np.float32)
+        if gc.has_tops:
+            is_top = (gc.kind == _HORIZONTAL) & np.isfinite(gc.t)
+            top_px = np.empty(h * w, np.intp)
+            top_px = top_px[: _k_table_pixels(label, is_top, top_px)]
+            if top_px.size:
+                rows, cols = top_px // w, top_px % w
+                cells = label[cols, rows].astype(np.intp) * w + cols
+                top_depth = self._top_faces(gc, view, cells, rows, cols, mapx, mapy)
+        return _PixelMap(mapx, mapy, top_px, top_depth, label, (gc.gain, gc.kind, gc.t))
+
+    def _maps_numpy(self, rc: RayCast, view: _View) -> _PixelMap:
+        """Per-pixel atlas lookup (mapx, mapy) and gain of ``view``, in numpy.
+
+        Pixels are laid out column-major, (W, H): each image column is one
+        run-length coded list of layers, expanded by repetition.
+        """
+        gc = rc.groups[view.group]
+        h, w = view.height, view.width
+        k = gc.layers
+        zc = view.zc
+        start, stop, split = self._spans(gc, view)
         cell, counts = _visible_runs(start, stop, k, h, split)
         # Attributes of each run's layer, then one value per pixel by repetition.
         with np.errstate(invalid="ignore", over="ignore"):
@@ -1282,40 +1417,42 @@ class Renderer:
         top_px = np.zeros(0, np.intp)
         top_depth = np.zeros(0, np.float32)
         if gc.has_tops:
-            top_px = np.flatnonzero(is_h.ravel() & np.isfinite(t_pix.ravel()))
-            if top_px.size:
-                cells = np.repeat(cell, counts)[top_px]
-                top_depth = self._top_faces(gc, view, cells, top_px, mapx, mapy)
+            top_cm = np.flatnonzero(is_h.ravel() & np.isfinite(t_pix.ravel()))
+            if top_cm.size:
+                cells = np.repeat(cell, counts)[top_cm]
+                rows, cols = top_cm % h, top_cm // h
+                depth = self._top_faces(gc, view, cells, rows, cols, mapx.T, mapy.T)
+                # Row-major flat indices, in increasing order, as the compiled path.
+                top_rm = rows * w + cols
+                order = np.argsort(top_rm, kind="stable")
+                top_px, top_depth = top_rm[order], depth[order]
         # Images are sampled in row-major order (the atlas is read far more
         # coherently that way); transposing the maps is cheap.
-        pm = _PixelMap(
+        return _PixelMap(
             cv2.transpose(mapx),
             cv2.transpose(mapy),
-            cv2.transpose(gain),
-            is_h,
-            t_pix,
             top_px,
             top_depth,
+            pixel_gain=cv2.transpose(gain),
+            pixel_is_h=np.ascontiguousarray(is_h.T),
+            pixel_t=cv2.transpose(t_pix),
         )
-        rc.maps[view.name] = pm
-        return pm
 
     def _top_faces(
         self,
         gc: _GroupCast,
         view: _View,
         cells: NDArray[np.intp],
-        top_px: NDArray[np.intp],
+        rows: NDArray[np.intp],
+        cols: NDArray[np.intp],
         mapx: NDArray[np.float32],
         mapy: NDArray[np.float32],
     ) -> NDArray[np.float32]:
         """Texture lookup of the pixels that see box or cylinder tops; their depth.
 
-        ``top_px`` index the column-major (W, H) pixel arrays, ``cells`` the
-        group's (K + 2, W) tables.
+        ``rows`` and ``cols`` are the pixels, ``cells`` index the group's
+        (K + 2, W) tables; ``mapx`` and ``mapy`` are (H, W) and written there.
         """
-        rows = top_px % view.height
-        cols = top_px // view.height
         dh = view.zc - gc.z1.ravel()[cells]
         depth = dh * view.invrow[rows, 0]
         tile = gc.tile.ravel()[cells].astype(np.intp)
@@ -1328,9 +1465,133 @@ class Renderer:
         lod = np.searchsorted(self._lod_edges, foot)
         tl = tile * self._levels + lod
         scale = self._wpx[tl]
-        mapx.ravel()[top_px] = self._oxf[tl] + fx_ * scale
-        mapy.ravel()[top_px] = self._oyf[tl] + fy_ * scale
+        mapx[rows, cols] = self._oxf[tl] + fx_ * scale
+        mapy[rows, cols] = self._oyf[tl] + fy_ * scale
         return depth.astype(np.float32)
+
+
+_BLOCK = 32
+"""Columns per block of the compiled per-pixel loops."""
+
+
+def _jit(fn: Callable[..., Any]) -> Callable[..., Any]:
+    """Compile ``fn`` with numba (nogil, cached on disk) when it is installed."""
+    if numba is None:  # pragma: no cover
+        return fn
+    return numba.njit(cache=True, nogil=True)(fn)
+
+
+@_jit
+def _k_fill_maps(
+    start: NDArray[np.int32],
+    stop: NDArray[np.int32],
+    split: int,
+    ax: NDArray[np.float32],
+    ay: NDArray[np.float32],
+    by: NDArray[np.float32],
+    kind: NDArray[np.float32],
+    rowfac: NDArray[np.float32],
+    bg_depth: NDArray[np.float32],
+    bg_ox: NDArray[np.float32],
+    bg_oy: NDArray[np.float32],
+    bg_scale: NDArray[np.float32],
+    fx0: np.float32,
+    fy0: np.float32,
+    dxw: NDArray[np.float32],
+    dyw: NDArray[np.float32],
+    mapx: NDArray[np.float32],
+    mapy: NDArray[np.float32],
+    label: NDArray[np.int16],
+) -> None:
+    """Every pixel's table row and atlas lookup, as :meth:`Renderer._maps_numpy`.
+
+    A pixel sees the nearest layer whose rows ``start <= v < stop`` cover
+    it, else the ceiling (row K + 1) above ``split`` and the floor (row K)
+    from it on. ``label`` (W, H) receives the table row of every pixel,
+    ``mapx`` and ``mapy`` (H, W) its atlas coordinates. The float32
+    arithmetic is the numpy version's, operation for operation.
+    """
+    k = start.shape[0]
+    w = start.shape[1]
+    h = rowfac.shape[0]
+    for c in range(w):
+        lab = label[c]
+        for v in range(h):
+            lab[v] = k if v >= split else k + 1
+        for i in range(k - 1, -1, -1):  # nearer layers overwrite farther ones
+            for v in range(start[i, c], stop[i, c]):
+                lab[v] = i
+    horizontal = np.float32(_HORIZONTAL)
+    # Row by row within blocks of columns: the labels are read column-major
+    # and the maps written row-major, both within the cache.
+    for c0 in range(0, w, _BLOCK):
+        c1 = min(c0 + _BLOCK, w)
+        for v in range(h):
+            rf = rowfac[v]
+            depth = bg_depth[v]
+            ox, oy, scale = bg_ox[v], bg_oy[v], bg_scale[v]
+            for c in range(c0, c1):
+                li = label[c, v]
+                if kind[li, c] == horizontal:
+                    fxw = fx0 + depth * dxw[c]
+                    fxw = fxw - np.floor(fxw)
+                    fyw = fy0 + depth * dyw[c]
+                    fyw = fyw - np.floor(fyw)
+                    mapx[v, c] = ox + fxw * scale
+                    mapy[v, c] = oy + fyw * scale
+                else:
+                    mapx[v, c] = ax[li, c]
+                    mapy[v, c] = ay[li, c] - rf * by[li, c]
+
+
+@_jit
+def _k_table_pixels(
+    label: NDArray[np.int16], cell: NDArray[np.bool_], out: NDArray[np.intp]
+) -> int:
+    """Row-major flat indices (increasing) of the pixels whose table row is
+    flagged in ``cell`` (K + 2, W), written to ``out``; returns their count."""
+    w, h = label.shape
+    n = 0
+    for v in range(h):
+        for c in range(w):
+            if cell[label[c, v], c]:
+                out[n] = v * w + c
+                n += 1
+    return n
+
+
+@_jit
+def _k_shade(
+    img: NDArray[np.uint8],
+    label: NDArray[np.int16],
+    gain: NDArray[np.float32],
+    noise: NDArray[np.float32],
+    out: NDArray[np.uint8],
+) -> None:
+    """``out = round(clip(img * gain + noise, 0, 255))`` per pixel (no noise when empty).
+
+    Each pixel's gain is row ``label[c, v]`` of the (K + 2, W) table
+    ``gain``. Bit for bit what ``cv2.multiply`` (to float32) by the
+    per-pixel gain, the noise addition, ``cv2.max`` and
+    ``cv2.convertScaleAbs`` give, in one pass.
+    """
+    h, w = img.shape
+    zero = np.float32(0.0)
+    top = np.float32(255.0)
+    with_noise = noise.shape[0] > 0
+    for c0 in range(0, w, _BLOCK):
+        c1 = min(c0 + _BLOCK, w)
+        for v in range(h):
+            for c in range(c0, c1):
+                x = np.float32(img[v, c]) * gain[label[c, v], c]
+                if with_noise:
+                    x = x + noise[v * w + c]
+                if x < zero:
+                    x = zero
+                r = np.rint(x)
+                if r > top:
+                    r = top
+                out[v, c] = np.uint8(r)
 
 
 def _visible_runs(
@@ -1381,7 +1642,11 @@ class _Hits:
     def add(self, **arrays: object) -> None:
         n = np.asarray(arrays["col"]).shape[0]
         for name in self._FIELDS:
-            self.parts[name].append(np.broadcast_to(np.asarray(arrays[name]), (n,)))
+            a = np.asarray(arrays[name])
+            if a.shape != (n,):
+                # Scalars are expanded (np.full is much cheaper than broadcast_to).
+                a = np.full(n, a, a.dtype) if a.ndim == 0 else np.broadcast_to(a, (n,))
+            self.parts[name].append(a)
 
     def cat(self) -> dict[str, NDArray[Any]]:
         out = {}

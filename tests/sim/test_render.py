@@ -6,6 +6,7 @@ import dataclasses
 import math
 from typing import Any
 
+import cv2
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -16,7 +17,7 @@ from robot.core.config import Config, SimConfig
 from robot.core.errors import InputError
 from robot.core.geometry import SE2
 from robot.core.gridmap import GridMap
-from robot.sim.render import Renderer, RenderError, _visible_runs
+from robot.sim.render import Renderer, RenderError, _k_shade, _visible_runs
 from robot.sim.world import Box, Door, Person, Pillar, Surface, Wall, World
 
 POSTERS = Surface("posters", 170.0, (185, 175, 155), 3)
@@ -502,3 +503,55 @@ def test_built_in_worlds_render_at_their_start(config: Config, rig: Rig, name: s
     # Inside a closed building every pixel above the floor horizon meets something.
     assert np.isfinite(depth[: int(k.cy) - 1]).all()
     assert float(depth[depth < np.inf].min()) > 0.0
+
+
+@pytest.mark.parametrize("name", ["hallway", "reception"])
+def test_compiled_pixel_maps_equal_the_numpy_reference(config: Config, rig: Rig, name: str) -> None:
+    """The compiled per-pixel lookup is the numpy implementation bit for bit
+    (every camera, poses all over the world, box and person tops included)."""
+    from robot.sim.worldfile import load_world
+
+    world = load_world(name)
+    r = Renderer(world, rig, config.sim)
+    pts = np.concatenate([np.asarray(w.points, float) for w in world.walls])
+    lo, hi = pts.min(axis=0), pts.max(axis=0)
+    rng = np.random.default_rng(7)
+    tops = 0
+    for _ in range(25):
+        x, y = rng.uniform(lo, hi)
+        rc = r.cast(SE2(float(x), float(y), float(rng.uniform(-math.pi, math.pi))))
+        for cam in r.camera_names:
+            view = r._view(cam)
+            want = r._maps_numpy(rc, view)
+            got = r._maps_compiled(rc, view)
+            tops += got.top_px.size
+            for f in ("mapx", "mapy", "gain", "is_h", "t_pix", "top_px", "top_depth"):
+                a, b = getattr(want, f), getattr(got, f)
+                assert a.dtype == b.dtype and a.shape == b.shape, f
+                assert np.array_equal(a, b, equal_nan=a.dtype.kind == "f"), f
+    if name == "reception":
+        assert tops > 0  # the people's heads and the tables are seen from above
+
+
+def test_compiled_shading_equals_the_opencv_steps() -> None:
+    """_k_shade is cv2.multiply by each pixel's gain (a table row per pixel), the
+    noise, cv2.max and cv2.convertScaleAbs, bit for bit."""
+    rng = np.random.default_rng(3)
+    h, w, rows = 60, 80, 5
+    img = rng.integers(0, 256, (h, w)).astype(np.uint8)
+    img[0, :4] = (0, 255, 128, 1)
+    table = (rng.random((rows, w)) * 1.4).astype(np.float32)
+    table[0, :4] = (0.0, 1.2, 0.5, 0.5)  # saturation and exact halves (round to even)
+    label = rng.integers(0, rows, (w, h)).astype(np.int16)
+    label[:4, 0] = 0
+    gain = table[label.T, np.arange(w)[None, :]]
+    noise = (8.0 * rng.standard_normal(img.size)).astype(np.float32)
+    noise[:4] = (-3.0, 0.0, 0.0, 1.0)
+    for n in (noise, noise[:0]):
+        want = cv2.multiply(img, gain, dtype=cv2.CV_32F)
+        if n.size:
+            want += n.reshape(img.shape)
+        want = cv2.convertScaleAbs(cv2.max(want, 0.0))
+        got = np.empty_like(img)
+        _k_shade(img, label, table, n, got)
+        assert np.array_equal(got, want)
