@@ -44,7 +44,9 @@ right image at ``u_ref - d`` with ``d = fx * baseline / Z``.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -55,6 +57,11 @@ from robot.core.config import EdgeConfig, EdgeStereoConfig, PerceptionConfig
 from robot.core.errors import check_stage_input, check_stage_time
 from robot.core.messages import SensorFrames
 from robot.perception.edges import EdgeList, check_grey_image, detect_image_edges
+
+try:
+    import numba
+except ImportError:  # pragma: no cover - exercised only where numba is absent
+    numba = None
 
 COMBINATIONS = ((1, 1), (1, 2), (2, 1), (2, 2))
 """(reference, right) neighbour steps to the left tried by local consistency."""
@@ -440,41 +447,75 @@ def group_support(props: Proposals, links: Links) -> Groups:
     quality is the support of the best consistent group through ``m``.
     """
     m = len(props)
-    q = props.quality.tolist()
-    fwd = list(q)
-    bwd = list(q)
-    parent = [-1] * m
-    child = [-1] * m
-    pred = links.pred.tolist()
-    gain = links.gain.tolist()
-    # Proposals are sorted by reference edge and every link goes to a smaller
-    # reference edge, so one pass in id order (and one reversed) suffices.
-    for i in range(m):
-        best, arg = 0.0, -1
-        for p, g in zip(pred[i], gain[i], strict=True):
-            if p >= 0:
-                v = g + fwd[p]
-                if v > best:
-                    best, arg = v, p
-        fwd[i] = q[i] + best
-        parent[i] = arg
-    for i in range(m - 1, -1, -1):
-        b = bwd[i]
-        for p, g in zip(pred[i], gain[i], strict=True):
-            if p >= 0:
-                v = q[p] + g + b
-                if v > bwd[p]:
-                    bwd[p] = v
-                    child[p] = i
-    f = np.asarray(fwd, dtype=np.float64)
-    bw = np.asarray(bwd, dtype=np.float64)
+    q = np.ascontiguousarray(props.quality, dtype=np.float64)
+    pred = np.ascontiguousarray(links.pred, dtype=np.intp)
+    gain = np.ascontiguousarray(links.gain, dtype=np.float64)
+    f = np.empty(m)
+    bw = np.empty(m)
+    parent = np.empty(m, dtype=np.intp)
+    child = np.empty(m, dtype=np.intp)
+    _k_group_paths(q, pred, gain, f, bw, parent, child)
     return Groups(
         forward=f,
         backward=bw,
         support=f + bw - props.quality,
-        parent=np.asarray(parent, dtype=np.intp),
-        child=np.asarray(child, dtype=np.intp),
+        parent=parent,
+        child=child,
     )
+
+
+def _jit(fn: Callable[..., Any]) -> Callable[..., Any]:
+    """Compile ``fn`` with numba (nogil, cached on disk) when it is installed."""
+    if numba is None:  # pragma: no cover
+        return fn
+    return numba.njit(cache=True, nogil=True)(fn)
+
+
+@_jit
+def _k_group_paths(
+    q: NDArray[np.float64],
+    pred: NDArray[np.intp],
+    gain: NDArray[np.float64],
+    fwd: NDArray[np.float64],
+    bwd: NDArray[np.float64],
+    parent: NDArray[np.intp],
+    child: NDArray[np.intp],
+) -> None:
+    """The two dynamic-programming passes of :func:`group_support`, in place.
+
+    Scalar float64 arithmetic in the same order as the plain-Python loops it
+    replaced, so the results are identical.
+    """
+    m = q.shape[0]
+    nc = pred.shape[1]
+    for i in range(m):
+        fwd[i] = q[i]
+        bwd[i] = q[i]
+        parent[i] = -1
+        child[i] = -1
+    # Proposals are sorted by reference edge and every link goes to a smaller
+    # reference edge, so one pass in id order (and one reversed) suffices.
+    for i in range(m):
+        best = 0.0
+        arg = -1
+        for c in range(nc):
+            p = pred[i, c]
+            if p >= 0:
+                v = gain[i, c] + fwd[p]
+                if v > best:
+                    best = v
+                    arg = p
+        fwd[i] = q[i] + best
+        parent[i] = arg
+    for i in range(m - 1, -1, -1):
+        b = bwd[i]
+        for c in range(nc):
+            p = pred[i, c]
+            if p >= 0:
+                v = q[p] + gain[i, c] + b
+                if v > bwd[p]:
+                    bwd[p] = v
+                    child[p] = i
 
 
 # --------------------------------------------------------------------------- stage 4
@@ -685,20 +726,22 @@ def _groups_of(
 ) -> tuple[NDArray[np.intp], NDArray[np.float64]]:
     """Group number and summed quality (qualities plus link gains) of each choice."""
     n = chosen.shape[0]
-    group = np.full(n, -1, dtype=np.intp)
-    pos = {int(c): k for k, c in enumerate(chosen.tolist())}
-    gain_in = np.zeros(n)
+    pos = {c: k for k, c in enumerate(chosen.tolist())}
+    groups = [-1] * n
     n_groups = 0
     # ``chosen`` is sorted by proposal id, hence by reference edge: parents come first.
-    for k in range(n):
-        p = int(linked[k])
+    for k, p in enumerate(linked.tolist()):
         if p >= 0:
-            group[k] = group[pos[p]]
-            slot = int(np.flatnonzero(links.pred[chosen[k]] == p)[0])
-            gain_in[k] = links.gain[chosen[k], slot]
+            groups[k] = groups[pos[p]]
         else:
-            group[k] = n_groups
+            groups[k] = n_groups
             n_groups += 1
+    group = np.asarray(groups, dtype=np.intp).reshape(n)
+    # The gain of the link to the parent (its first slot in the link table).
+    has = linked >= 0
+    pred = links.pred[chosen]
+    slot = np.argmax(pred == linked[:, None], axis=1)
+    gain_in = np.where(has, links.gain[chosen, slot], 0.0) if n else np.zeros(0)
     per_node = props.quality[chosen] + gain_in
     totals = np.zeros(n_groups)
     np.add.at(totals, group, per_node)

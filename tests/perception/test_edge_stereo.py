@@ -350,3 +350,51 @@ def test_real_middlebury_pairs(config: Config, shared_data) -> None:  # type: ig
     for name, n, good in results:
         assert n > 100, name
         assert good / n >= 0.95, (name, good, n)
+
+
+def _group_support_reference(props: es.Proposals, links: es.Links) -> es.Groups:
+    """The dynamic programming of group_support as plain Python loops."""
+    m = len(props)
+    q = props.quality.tolist()
+    fwd, bwd = list(q), list(q)
+    parent, child = [-1] * m, [-1] * m
+    pred, gain = links.pred.tolist(), links.gain.tolist()
+    for i in range(m):
+        best, arg = 0.0, -1
+        for p, g in zip(pred[i], gain[i], strict=True):
+            if p >= 0 and g + fwd[p] > best:
+                best, arg = g + fwd[p], p
+        fwd[i], parent[i] = q[i] + best, arg
+    for i in range(m - 1, -1, -1):
+        for p, g in zip(pred[i], gain[i], strict=True):
+            if p >= 0 and q[p] + g + bwd[i] > bwd[p]:
+                bwd[p], child[p] = q[p] + g + bwd[i], i
+    f, b = np.array(fwd), np.array(bwd)
+    return es.Groups(f, b, f + b - props.quality, np.array(parent), np.array(child))
+
+
+def test_compiled_group_support_equals_the_python_loops(
+    config: Config, head: TrinocularHead
+) -> None:
+    rng = np.random.default_rng(5)
+    pc = config.perception
+    sizes = 0
+    for _ in range(6):
+        pair = render_pair(hallway_scene(rng), head, rng, noise=2.0)
+        out = match_frame(pair.ref, pair.right, pc.edges, pc.edge_stereo, head)
+        left, right = out.left_edges, out.right_edges
+        props = es.propose_matches(left, right, pc.edge_stereo)
+        links = es.link_matches(left, right, props, pc.edge_stereo)
+        got = es.group_support(props, links)
+        want = _group_support_reference(props, links)
+        sizes += len(props)
+        for f in dataclasses.fields(want):
+            a, b = getattr(want, f.name), getattr(got, f.name)
+            assert np.array_equal(a, b), f.name
+            assert b.dtype == (
+                np.float64 if f.name in ("forward", "backward", "support") else np.intp
+            )
+    assert sizes > 50
+    none = es.Proposals(*(a[:0] for a in dataclasses.astuple(props)[:6]), props.index)
+    groups = es.group_support(none, es.link_matches(left, right, none, pc.edge_stereo))
+    assert groups.support.shape == (0,) and groups.parent.shape == (0,)
