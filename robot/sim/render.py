@@ -32,6 +32,7 @@ The world is preprocessed once (primitive arrays, texture atlas).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -952,6 +953,13 @@ class Renderer:
             raise RenderError("Renderer", "sim.texel_size", f"must be > 0, got {sim.texel_size}")
         self.world = world
         self.rig = rig
+        self.supersample = int(sim.supersample)
+        """Rays cast per image column (sim.supersample); images are rendered that
+        many times wider and averaged back, depth is taken at the pixel centre."""
+        if self.supersample < 1:
+            raise RenderError("Renderer", "sim.supersample", f"must be >= 1, got {sim.supersample}")
+        self._cameras = {cam.name: cam for cam in cams}
+        cams = [_widened(cam, self.supersample) for cam in cams]
         self.noise_sigma = float(sim.image_noise)
         self.brightness_change = float(sim.brightness_change)
         self.brightness_period = float(sim.brightness_period)
@@ -996,7 +1004,8 @@ class Renderer:
 
     def camera(self, name: str) -> MountedCamera:
         """The mounted camera called ``name``."""
-        return self._view(name).camera
+        self._view(name)
+        return self._cameras[name]
 
     def cast(self, pose: SE2) -> RayCast:
         """Cast every group's column rays at the true robot ``pose`` (world frame)."""
@@ -1011,7 +1020,21 @@ class Renderer:
         time ``t`` (s: the brightness change), noise drawn from ``rng``."""
         view = self._grey_view(name)
         rc = self._as_cast(at)
-        return self._grey(view, rc, t, self._noise_slice(view.width * view.height, rng))
+        k = self.supersample
+        noise = self._noise_slice(view.width // k * view.height, rng)
+        if k == 1:
+            return self._grey(view, rc, t, noise)
+        pm = self._maps(rc, view)
+        img = cv2.remap(
+            self.scene.atlas.grey,
+            pm.mapx,
+            pm.mapy,
+            cv2.INTER_LINEAR,
+            borderMode=cv2.BORDER_REPLICATE,
+        )
+        b = self._brightness(t)
+        wide = cv2.multiply(img, pm.gain if b == 1.0 else pm.gain * np.float32(b), dtype=cv2.CV_32F)
+        return self._add_noise(self._narrow(wide), noise)
 
     def colour(self, at: SE2 | RayCast, t: float, rng: np.random.Generator) -> NDArray[np.uint8]:
         """RGB image (H, W, 3) uint8 of the colour camera at time ``t``."""
@@ -1026,7 +1049,7 @@ class Renderer:
         b = self._brightness(t)
         gain = pm.gain if b == 1.0 else pm.gain * np.float32(b)
         out = cv2.multiply(img, cv2.merge([gain, gain, gain]), dtype=cv2.CV_32F)
-        return self._finish(out, rng)
+        return self._finish(self._narrow(out), rng)
 
     def depth(self, name: str, at: SE2 | RayCast) -> NDArray[np.float32]:
         """Ground-truth depth (H, W) float32 of camera ``name``: metres along
@@ -1038,6 +1061,11 @@ class Renderer:
         if pm.top_px.size:
             depth.flat[pm.top_px] = pm.top_depth
         depth[~(depth < 1e5)] = np.inf
+        k = self.supersample
+        if k > 1:  # the nearest surface on the pixel's central ray(s)
+            h, w = depth.shape
+            mid = [k // 2] if k % 2 else [k // 2 - 1, k // 2]
+            depth = depth.reshape(h, w // k, k)[:, :, mid].min(axis=2)
         return np.ascontiguousarray(depth, dtype=np.float32)
 
     def render(self, pose: SE2, t: float, rng: np.random.Generator) -> RenderedViews:
@@ -1124,6 +1152,14 @@ class Renderer:
         out = np.empty_like(img)
         _k_shade(img, pm.label, gain_t, noise, out)
         return out
+
+    def _narrow(self, img: NDArray[np.float32]) -> NDArray[np.float32]:
+        """A wide image (H, k W[, 3]) averaged back to the camera's width."""
+        k = self.supersample
+        if k == 1:
+            return img
+        h, w = img.shape[:2]
+        return cv2.resize(img, (w // k, h), interpolation=cv2.INTER_AREA)
 
     def _noise_slice(self, n: int, rng: np.random.Generator) -> NDArray[np.float32]:
         """``n`` noise values from the pool at a random offset (none without noise)."""
@@ -1905,6 +1941,16 @@ def _top_hits(
         kind=_HORIZONTAL,
         full=False,
     )
+
+
+def _widened(cam: MountedCamera, k: int) -> MountedCamera:
+    """``cam`` with ``k`` columns per column: pixel j of ``cam`` spans columns
+    k j .. k j + k - 1 of the result, whose centres average to its centre."""
+    if k == 1:
+        return cam
+    i = cam.intrinsics
+    wide = dataclasses.replace(i, width=i.width * k, fx=i.fx * k, cx=i.cx * k + 0.5 * (k - 1))
+    return dataclasses.replace(cam, intrinsics=wide)
 
 
 def _check_camera(cam: MountedCamera, world: World) -> None:

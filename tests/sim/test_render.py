@@ -555,3 +555,51 @@ def test_compiled_shading_equals_the_opencv_steps() -> None:
         got = np.empty_like(img)
         _k_shade(img, label, table, n, got)
         assert np.array_equal(got, want)
+
+
+def occluding_edge_track(config: Config, rig: Rig, supersample: int) -> np.ndarray:
+    """Error (px) of the detected position of an occluding edge (a dark wall's end
+    before a bright far wall) while the camera slides sideways by 1/8 pixel steps."""
+    from robot.perception.edges import detect_image_edges
+
+    cam = rig.stereo.reference
+    k, m = cam.intrinsics, cam.mount
+    near = cross_wall(m.x + 2.0, y_left=0.0, surface=Surface("plain", 60.0, (60, 60, 60), 1))
+    far = cross_wall(m.x + 6.0, surface=Surface("plain", 200.0, (200, 200, 200), 2))
+    sim = dataclasses.replace(quiet(config), supersample=supersample)
+    r = Renderer(world_of(near, far), rig, sim)
+    row = cam.horizon_row()
+    errors = []
+    for i in range(16):
+        dy = i * (1.0 / 8.0) * 2.0 / k.fx  # 1/8 px at the near wall's 2 m
+        truth = k.cx - k.fx * (0.0 - (m.y + dy)) / 2.0
+        edges = detect_image_edges(
+            r.grey("ref", SE2(0.0, dy, 0.0), 0.0, np.random.default_rng(0)),
+            row,
+            config.perception.edges,
+        )
+        j = int(np.argmin(np.abs(edges.positions - truth)))
+        errors.append(float(edges.positions[j] - truth))
+    return np.array(errors)
+
+
+def test_supersampling_blends_occluding_edges_over_the_pixel(config: Config, rig: Rig) -> None:
+    """One ray per column draws an occluding edge at a pixel boundary whatever
+    its true position (errors up to half a pixel); four rays per column blend
+    the edge pixel, so the edge moves smoothly with the camera."""
+    single = occluding_edge_track(config, rig, 1)
+    quad = occluding_edge_track(config, rig, 4)
+    assert np.abs(single).max() > 0.3
+    assert np.abs(quad).max() < 0.15
+    sim = dataclasses.replace(quiet(config), supersample=4)
+    r = Renderer(world_of(cross_wall(3.0)), rig, sim)
+    views = r.render(ORIGIN, 0.0, np.random.default_rng(0))
+    k = rig.stereo.intrinsics
+    assert views.ref.shape == (k.height, k.width)
+    assert views.colour.shape[:2] == (rig.colour.intrinsics.height, rig.colour.intrinsics.width)
+    depth = r.depth("ref", ORIGIN)
+    assert depth.shape == (k.height, k.width)
+    assert depth[int(k.cy), int(k.cx)] == pytest.approx(
+        3.0 - rig.stereo.reference.mount.x, abs=1e-4
+    )
+    assert r.camera("ref") == rig.stereo.reference
