@@ -28,6 +28,14 @@ exactly by casting one ray per column:
 Cameras that share a column plane set (same x, y, yaw, fx, cx and width:
 the reference, top and colour cameras of the default rig) share one cast.
 The world is preprocessed once (primitive arrays, texture atlas).
+
+One ray per column draws an occluding edge (a wall's end, a jamb, a person)
+at a pixel boundary wherever it truly lies, so it moves in whole-pixel
+steps as the robot moves: a bias for anything that measures small motions
+from edge positions (the wall model's visual compass). ``sim.supersample``
+= k casts k rays per column (the cameras rendered k times wider) and
+averages them into each pixel, as a real pixel integrates the light over
+its width; depth is taken on the pixel's central ray(s).
 """
 
 from __future__ import annotations
