@@ -49,9 +49,8 @@ from __future__ import annotations
 
 import math
 import threading
-from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any, Literal
+from typing import Literal
 
 import cv2
 import numpy as np
@@ -60,12 +59,9 @@ from numpy.typing import NDArray
 from robot.core.camera import TrinocularHead
 from robot.core.config import DenseStereoConfig
 from robot.core.errors import ConfigError
+from robot.core.jit import AVAILABLE as JIT_AVAILABLE
+from robot.core.jit import jit, jit_inline
 from robot.core.messages import SensorFrames
-
-try:  # The compiled sweep is optional; the numpy backend gives identical results.
-    import numba
-except ImportError:  # pragma: no cover - exercised only where numba is absent
-    numba = None
 
 Backend = Literal["auto", "numba", "numpy"]
 
@@ -475,23 +471,7 @@ _I16 = np.int16
 _U64 = np.uint64  # Unsigned indices: numba's negative-index handling blocks SIMD.
 
 
-def _jit(fn: Callable[..., Any]) -> Callable[..., Any]:
-    """Compile ``fn`` with numba (nogil, cached on disk) when it is installed."""
-    if numba is None:  # pragma: no cover
-        return fn
-    return numba.njit(cache=True, nogil=True)(fn)
-
-
-def _jit_inline(fn: Callable[..., Any]) -> Callable[..., Any]:
-    """Like :func:`_jit`, inlined into its callers."""
-    # Inlined at numba IR level: a call per pixel with array arguments would
-    # cost more (reference counting) than the 64-disparity loop it runs.
-    if numba is None:  # pragma: no cover
-        return fn
-    return numba.njit(cache=True, nogil=True, inline="always")(fn)
-
-
-@_jit
+@jit
 def _k_row_costs(
     fa: NDArray[np.int16],
     fb_rev: NDArray[np.int16],
@@ -592,7 +572,7 @@ def _k_row_costs(
             bx[d] = tmp[d]
 
 
-@_jit
+@jit
 def _k_row_box(col: NDArray[np.int16], radius: int, c_row: NDArray[np.int16]) -> None:
     """Horizontal window sums of the column sums, borders replicated."""
     w = col.shape[0]
@@ -613,7 +593,7 @@ def _k_row_box(col: NDArray[np.int16], radius: int, c_row: NDArray[np.int16]) ->
             c[d] = _I16(prev[d] + add[d] - sub[d])
 
 
-@_jit_inline
+@jit_inline
 def _k_path(
     c: NDArray[np.int16],
     prev: NDArray[np.int16],
@@ -638,7 +618,7 @@ def _k_path(
     return m
 
 
-@_jit_inline
+@jit_inline
 def _k_start(c: NDArray[np.int16], out: NDArray[np.int16], big: np.int16) -> np.int16:
     """First step of a path: its cost is the pixel's cost."""
     nd = c.shape[0]
@@ -652,7 +632,7 @@ def _k_start(c: NDArray[np.int16], out: NDArray[np.int16], big: np.int16) -> np.
     return m
 
 
-@_jit_inline
+@jit_inline
 def _k_subpixel(cm_i: int, c0_i: int, cp_i: int, equiangular: bool) -> tuple[float, bool]:
     """Offset of the minimum from the fit through three costs, and whether it holds."""
     cm = np.float64(cm_i)
@@ -664,7 +644,7 @@ def _k_subpixel(cm_i: int, c0_i: int, cp_i: int, equiangular: bool) -> tuple[flo
     return 0.0, False
 
 
-@_jit
+@jit
 def _k_row_forward(
     c_row: NDArray[np.int16],
     y: int,
@@ -705,14 +685,14 @@ def _k_row_forward(
         _k_add(total[x], tb_cur[x], dst)
 
 
-@_jit_inline
+@jit_inline
 def _k_add(t: NDArray[np.int16], a: NDArray[np.int16], b: NDArray[np.int16]) -> None:
     """t = a + b over the disparities (a, b padded by one at both ends)."""
     for d in range(t.shape[0]):
         t[d] = _I16(a[d + 1] + b[d + 1])
 
 
-@_jit
+@jit
 def _k_row_backward(
     c_row: NDArray[np.int16],
     y: int,
@@ -805,7 +785,7 @@ def _k_row_backward(
                 code_out[y, x] = INCONSISTENT
 
 
-@_jit
+@jit
 def _k_sweep(
     fa: NDArray[np.int16],
     fb_rev: NDArray[np.int16],
@@ -927,7 +907,7 @@ def _k_sweep(
 
 def numba_available() -> bool:
     """True when the compiled sweep can be used."""
-    return numba is not None
+    return JIT_AVAILABLE
 
 
 def strip_bounds(height: int, p: StereoParams) -> tuple[tuple[int, int, int], ...]:

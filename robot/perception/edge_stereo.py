@@ -44,9 +44,7 @@ right image at ``u_ref - d`` with ``d = fx * baseline / Z``.
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -55,13 +53,9 @@ from scipy.optimize import linear_sum_assignment
 from robot.core.camera import TrinocularHead
 from robot.core.config import EdgeConfig, EdgeStereoConfig, PerceptionConfig
 from robot.core.errors import check_stage_input, check_stage_time
+from robot.core.jit import jit
 from robot.core.messages import SensorFrames
 from robot.perception.edges import EdgeList, check_grey_image, detect_image_edges
-
-try:
-    import numba
-except ImportError:  # pragma: no cover - exercised only where numba is absent
-    numba = None
 
 COMBINATIONS = ((1, 1), (1, 2), (2, 1), (2, 2))
 """(reference, right) neighbour steps to the left tried by local consistency."""
@@ -464,14 +458,7 @@ def group_support(props: Proposals, links: Links) -> Groups:
     )
 
 
-def _jit(fn: Callable[..., Any]) -> Callable[..., Any]:
-    """Compile ``fn`` with numba (nogil, cached on disk) when it is installed."""
-    if numba is None:  # pragma: no cover
-        return fn
-    return numba.njit(cache=True, nogil=True)(fn)
-
-
-@_jit
+@jit
 def _k_group_paths(
     q: NDArray[np.float64],
     pred: NDArray[np.intp],

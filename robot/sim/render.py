@@ -51,15 +51,12 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.ndimage import distance_transform_edt, gaussian_filter
 
-try:
-    import numba
-except ImportError:  # pragma: no cover - exercised only where numba is absent
-    numba = None
-
 from robot.core.camera import MountedCamera, Rig
 from robot.core.config import SimConfig
 from robot.core.errors import InputError
 from robot.core.geometry import SE2
+from robot.core.jit import AVAILABLE as JIT_AVAILABLE
+from robot.core.jit import jit
 from robot.sim import textures as tx
 from robot.sim.world import Person, Surface, Wall, World
 
@@ -1033,13 +1030,7 @@ class Renderer:
         if k == 1:
             return self._grey(view, rc, t, noise)
         pm = self._maps(rc, view)
-        img = cv2.remap(
-            self.scene.atlas.grey,
-            pm.mapx,
-            pm.mapy,
-            cv2.INTER_LINEAR,
-            borderMode=cv2.BORDER_REPLICATE,
-        )
+        img = self._sample(self.scene.atlas.grey, pm)
         b = self._brightness(t)
         wide = cv2.multiply(img, pm.gain if b == 1.0 else pm.gain * np.float32(b), dtype=cv2.CV_32F)
         return self._add_noise(self._narrow(wide), noise)
@@ -1047,13 +1038,7 @@ class Renderer:
     def colour(self, at: SE2 | RayCast, t: float, rng: np.random.Generator) -> NDArray[np.uint8]:
         """RGB image (H, W, 3) uint8 of the colour camera at time ``t``."""
         pm = self._maps(self._as_cast(at), self._view("colour"))
-        img = cv2.remap(
-            self.scene.atlas.rgb,
-            pm.mapx,
-            pm.mapy,
-            cv2.INTER_LINEAR,
-            borderMode=cv2.BORDER_REPLICATE,
-        )
+        img = self._sample(self.scene.atlas.rgb, pm)
         b = self._brightness(t)
         gain = pm.gain if b == 1.0 else pm.gain * np.float32(b)
         out = cv2.multiply(img, cv2.merge([gain, gain, gain]), dtype=cv2.CV_32F)
@@ -1144,13 +1129,7 @@ class Renderer:
     ) -> NDArray[np.uint8]:
         """Grey image of ``view`` from ``rc`` at time ``t`` with this noise (or none)."""
         pm = self._maps(rc, view)
-        img = cv2.remap(
-            self.scene.atlas.grey,
-            pm.mapx,
-            pm.mapy,
-            cv2.INTER_LINEAR,
-            borderMode=cv2.BORDER_REPLICATE,
-        )
+        img = self._sample(self.scene.atlas.grey, pm)
         b = self._brightness(t)
         if pm.label is None or pm.tables is None:
             gain = pm.gain if b == 1.0 else pm.gain * np.float32(b)
@@ -1160,6 +1139,11 @@ class Renderer:
         out = np.empty_like(img)
         _k_shade(img, pm.label, gain_t, noise, out)
         return out
+
+    @staticmethod
+    def _sample(atlas: NDArray[np.uint8], pm: _PixelMap) -> NDArray[np.uint8]:
+        """The atlas sampled at every pixel of ``pm`` (bilinear)."""
+        return cv2.remap(atlas, pm.mapx, pm.mapy, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
 
     def _narrow(self, img: NDArray[np.float32]) -> NDArray[np.float32]:
         """A wide image (H, k W[, 3]) averaged back to the camera's width."""
@@ -1349,7 +1333,7 @@ class Renderer:
         cached = rc.maps.get(view.name)
         if cached is not None:
             return cached
-        pm = self._maps_numpy(rc, view) if numba is None else self._maps_compiled(rc, view)
+        pm = self._maps_numpy(rc, view) if not JIT_AVAILABLE else self._maps_compiled(rc, view)
         rc.maps[view.name] = pm
         return pm
 
@@ -1518,14 +1502,7 @@ _BLOCK = 32
 """Columns per block of the compiled per-pixel loops."""
 
 
-def _jit(fn: Callable[..., Any]) -> Callable[..., Any]:
-    """Compile ``fn`` with numba (nogil, cached on disk) when it is installed."""
-    if numba is None:  # pragma: no cover
-        return fn
-    return numba.njit(cache=True, nogil=True)(fn)
-
-
-@_jit
+@jit
 def _k_fill_maps(
     start: NDArray[np.int32],
     stop: NDArray[np.int32],
@@ -1588,7 +1565,7 @@ def _k_fill_maps(
                     mapy[v, c] = ay[li, c] - rf * by[li, c]
 
 
-@_jit
+@jit
 def _k_table_pixels(
     label: NDArray[np.int16], cell: NDArray[np.bool_], out: NDArray[np.intp]
 ) -> int:
@@ -1604,7 +1581,7 @@ def _k_table_pixels(
     return n
 
 
-@_jit
+@jit
 def _k_shade(
     img: NDArray[np.uint8],
     label: NDArray[np.int16],

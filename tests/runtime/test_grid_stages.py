@@ -9,7 +9,7 @@ import numpy as np
 from robot.core.camera import Rig
 from robot.core.config import Config, load_config
 from robot.core.geometry import SE2
-from robot.core.messages import BaseState, Bumpers, SensorFrames
+from robot.core.messages import BaseState, SensorFrames
 from robot.mapping.occupancy import OccupancyGrid
 from robot.perception.dense_stereo import DisparityImage
 from robot.perception.radial_map import RadialMap
@@ -17,22 +17,11 @@ from robot.runtime.pipeline import Pipeline
 from robot.runtime.stages import dense_stages, make_stages
 from robot.sim.render import Renderer
 from robot.sim.worldfile import load_world
+from tests.runtime.support import base_state
 
 
 def base_at(pose: SE2, t: float) -> BaseState:
-    return BaseState(
-        t=t,
-        odom=pose,
-        v=0.0,
-        w=0.0,
-        bumpers=Bumpers(),
-        wheel_drop=False,
-        battery_mah=2000.0,
-        capacity_mah=2696.0,
-        voltage_mv=14800.0,
-        mode="sim",
-        connected=True,
-    )
+    return base_state(t, pose)
 
 
 def test_dense_stages_run_in_order_and_use_the_odometry_pose(config: Config) -> None:

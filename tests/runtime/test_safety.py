@@ -3,33 +3,19 @@
 from __future__ import annotations
 
 import math
-from dataclasses import replace
 
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
 from robot.core.config import Config
-from robot.core.geometry import SE2
 from robot.core.messages import BaseState, Bumpers, VelocityCommand
 from robot.runtime.safety import SafetyFilter, clip_to_limits
+from tests.runtime.support import base_state
 
 
 def _state(t: float = 0.0, **kw: object) -> BaseState:
-    base = BaseState(
-        t=t,
-        odom=SE2(),
-        v=0.0,
-        w=0.0,
-        bumpers=Bumpers(),
-        wheel_drop=False,
-        battery_mah=1000,
-        capacity_mah=2000,
-        voltage_mv=14000,
-        mode="sim",
-        connected=True,
-    )
-    return replace(base, **kw)  # type: ignore[arg-type]
+    return base_state(t, **kw)
 
 
 def _settle(f: SafetyFilter, cmd: VelocityCommand, t0: float = 0.0, **kw: object):

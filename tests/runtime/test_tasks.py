@@ -5,26 +5,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from robot.core.geometry import SE2
-from robot.core.messages import BaseState, Bumpers
 from robot.runtime.tasks import DriveSegment, ScriptedDrive, TaskInputs
+from tests.runtime.support import base_state
 
 
 def inputs(t: float) -> TaskInputs:
-    base = BaseState(
-        t=t,
-        odom=SE2(),
-        v=0.0,
-        w=0.0,
-        bumpers=Bumpers(),
-        wheel_drop=False,
-        battery_mah=2000.0,
-        capacity_mah=2696.0,
-        voltage_mv=14800.0,
-        mode="sim",
-        connected=True,
-    )
-    return TaskInputs(t, base)
+    return TaskInputs(t, base_state(t))
 
 
 def drive(settle: float) -> ScriptedDrive:
