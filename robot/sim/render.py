@@ -1025,15 +1025,8 @@ class Renderer:
         time ``t`` (s: the brightness change), noise drawn from ``rng``."""
         view = self._grey_view(name)
         rc = self._as_cast(at)
-        k = self.supersample
-        noise = self._noise_slice(view.width // k * view.height, rng)
-        if k == 1:
-            return self._grey(view, rc, t, noise)
-        pm = self._maps(rc, view)
-        img = self._sample(self.scene.atlas.grey, pm)
-        b = self._brightness(t)
-        wide = cv2.multiply(img, pm.gain if b == 1.0 else pm.gain * np.float32(b), dtype=cv2.CV_32F)
-        return self._add_noise(self._narrow(wide), noise)
+        noise = self._noise_slice(view.width // self.supersample * view.height, rng)
+        return self._grey(view, rc, t, noise)
 
     def colour(self, at: SE2 | RayCast, t: float, rng: np.random.Generator) -> NDArray[np.uint8]:
         """RGB image (H, W, 3) uint8 of the colour camera at time ``t``."""
@@ -1127,13 +1120,15 @@ class Renderer:
     def _grey(
         self, view: _View, rc: RayCast, t: float, noise: NDArray[np.float32]
     ) -> NDArray[np.uint8]:
-        """Grey image of ``view`` from ``rc`` at time ``t`` with this noise (or none)."""
+        """Grey image of ``view`` from ``rc`` at time ``t`` with this noise (or none),
+        averaged back to the camera's width when supersampled."""
         pm = self._maps(rc, view)
         img = self._sample(self.scene.atlas.grey, pm)
         b = self._brightness(t)
-        if pm.label is None or pm.tables is None:
+        if self.supersample > 1 or pm.label is None or pm.tables is None:
             gain = pm.gain if b == 1.0 else pm.gain * np.float32(b)
-            return self._add_noise(cv2.multiply(img, gain, dtype=cv2.CV_32F), noise)
+            shaded = cv2.multiply(img, gain, dtype=cv2.CV_32F)
+            return self._add_noise(self._narrow(shaded), noise)
         # The same products per pixel, taken from the table each pixel sees.
         gain_t = pm.tables[0] if b == 1.0 else pm.tables[0] * np.float32(b)
         out = np.empty_like(img)
