@@ -33,9 +33,13 @@ One ray per column draws an occluding edge (a wall's end, a jamb, a person)
 at a pixel boundary wherever it truly lies, so it moves in whole-pixel
 steps as the robot moves: a bias for anything that measures small motions
 from edge positions (the wall model's visual compass). ``sim.supersample``
-= k casts k rays per column (the cameras rendered k times wider) and
-averages them into each pixel, as a real pixel integrates the light over
-its width; depth is taken on the pixel's central ray(s).
+= k anti-aliases them where it matters: after the one-ray cast, every
+column next to a discontinuity (a depth jump, another surface, a change in
+the layers a column sees) is cast again with k rays spread over the pixel,
+and their shaded samples are averaged into it, as a real pixel integrates
+the light over its width. Smooth surfaces are already filtered by the mip
+levels, so the other columns keep their single ray; depth is always that of
+the pixel's central ray.
 """
 
 from __future__ import annotations
@@ -50,6 +54,7 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 from scipy.ndimage import distance_transform_edt, gaussian_filter
+from scipy.sparse import csr_matrix
 
 from robot.core.camera import MountedCamera, Rig
 from robot.core.config import SimConfig
@@ -93,6 +98,16 @@ SHADE_FLOOR, SHADE_CEILING, SHADE_TOP = 1.0, 0.9, 1.06
 _HAIR = ((40, 30, 25), (70, 50, 35), (22, 20, 22), (160, 130, 80), (110, 70, 40), (150, 150, 150))
 
 _VERTICAL, _HORIZONTAL = 0, 1
+
+EDGE_DEPTH_JUMP = 0.02
+"""Relative depth change between neighbouring columns that makes both
+columns "edge" columns, cast again with ``sim.supersample`` rays (fraction)."""
+
+EDGE_GAIN_STEP = 0.01
+"""Shading change between neighbouring columns that does the same."""
+
+EDGE_HEIGHT_STEP = 0.01
+"""Change of a layer's height span between neighbouring columns that does the same, m."""
 
 
 class RenderError(InputError):
@@ -874,6 +889,12 @@ class _PixelMap:
         cols = np.arange(self.label.shape[0])[None, :]
         return self.tables[i][self.label.T, cols]
 
+    def columns_gain(self, cols: NDArray[np.intp]) -> NDArray[np.float32]:
+        """(H, P) shading factor of the pixels in columns ``cols``."""
+        if self.pixel_gain is not None or self.label is None or self.tables is None:
+            return self.gain[:, cols]
+        return self.tables[0][self.label[cols].T, cols[None, :]]
+
     @property
     def gain(self) -> NDArray[np.float32]:
         """(H, W) shading factor of each pixel."""
@@ -908,6 +929,27 @@ class RayCast:
     """True robot pose in the world frame."""
     groups: list[_GroupCast]
     maps: dict[str, _PixelMap] = field(default_factory=dict)
+    fine: _FineCast | None = None
+    """The edge columns cast again with ``sim.supersample`` rays each (None: none)."""
+
+
+@dataclass
+class _FineCast:
+    """Sub-pixel rays next to the discontinuities of every group at one pose."""
+
+    rays: list[NDArray[np.intp]]
+    """Per group, the (N,) rays cast, increasing, on the ``supersample`` = k
+    times finer grid: ray m lies at column (m + 1/2) / k - 1/2 of pixel m // k."""
+    cast: RayCast
+    """Their casts (group widths N)."""
+    views: dict[str, _View] = field(default_factory=dict)
+    """Per camera, its view narrowed to those N rays."""
+    sums: dict[int, tuple[NDArray[np.intp], NDArray[np.float32], csr_matrix]] = field(
+        default_factory=dict
+    )
+    """Per group, the (P,) pixel columns its rays fall in, the (P,) number of
+    each pixel's slots not cast, and the sparse (P, N) 0/1 matrix that sums
+    a row of ray samples per pixel."""
 
 
 @dataclass(frozen=True)
@@ -959,12 +1001,10 @@ class Renderer:
         self.world = world
         self.rig = rig
         self.supersample = int(sim.supersample)
-        """Rays cast per image column (sim.supersample); images are rendered that
-        many times wider and averaged back, depth is taken at the pixel centre."""
+        """Rays cast per edge column (sim.supersample; 1: one ray per column)."""
         if self.supersample < 1:
             raise RenderError("Renderer", "sim.supersample", f"must be >= 1, got {sim.supersample}")
         self._cameras = {cam.name: cam for cam in cams}
-        cams = [_widened(cam, self.supersample) for cam in cams]
         self.noise_sigma = float(sim.image_noise)
         self.brightness_change = float(sim.brightness_change)
         self.brightness_period = float(sim.brightness_period)
@@ -1013,10 +1053,17 @@ class Renderer:
         return self._cameras[name]
 
     def cast(self, pose: SE2) -> RayCast:
-        """Cast every group's column rays at the true robot ``pose`` (world frame)."""
+        """Cast every group's column rays at the true robot ``pose`` (world frame),
+        and the edge columns' sub-pixel rays when supersampling."""
         if not isinstance(pose, SE2):
             raise TypeError(f"Renderer.cast: pose must be an SE2, got {type(pose).__name__}")
-        return RayCast(pose, self._cast_all(pose))
+        rc = RayCast(pose, self._cast_all(pose))
+        k = self.supersample
+        if k > 1:
+            sub = [_sub_rays(_edge_pairs(gc), k) for gc in rc.groups]
+            if any(m.size for m in sub):
+                rc.fine = _FineCast(sub, RayCast(pose, self._cast_all(pose, sub)))
+        return rc
 
     def grey(
         self, name: str, at: SE2 | RayCast, t: float, rng: np.random.Generator
@@ -1025,17 +1072,18 @@ class Renderer:
         time ``t`` (s: the brightness change), noise drawn from ``rng``."""
         view = self._grey_view(name)
         rc = self._as_cast(at)
-        noise = self._noise_slice(view.width // self.supersample * view.height, rng)
+        noise = self._noise_slice(view.width * view.height, rng)
         return self._grey(view, rc, t, noise)
 
     def colour(self, at: SE2 | RayCast, t: float, rng: np.random.Generator) -> NDArray[np.uint8]:
         """RGB image (H, W, 3) uint8 of the colour camera at time ``t``."""
-        pm = self._maps(self._as_cast(at), self._view("colour"))
-        img = self._sample(self.scene.atlas.rgb, pm)
+        rc, view = self._as_cast(at), self._view("colour")
         b = self._brightness(t)
-        gain = pm.gain if b == 1.0 else pm.gain * np.float32(b)
-        out = cv2.multiply(img, cv2.merge([gain, gain, gain]), dtype=cv2.CV_32F)
-        return self._finish(self._narrow(out), rng)
+        out = self._shaded(self.scene.atlas.rgb, rc, view, b)
+        fine = self._fine(rc, view, self.scene.atlas.rgb, b)
+        if fine is not None:
+            out[:, fine[0]] = self._blend(out[:, fine[0]], fine)
+        return self._finish(out, rng)
 
     def depth(self, name: str, at: SE2 | RayCast) -> NDArray[np.float32]:
         """Ground-truth depth (H, W) float32 of camera ``name``: metres along
@@ -1047,11 +1095,6 @@ class Renderer:
         if pm.top_px.size:
             depth.flat[pm.top_px] = pm.top_depth
         depth[~(depth < 1e5)] = np.inf
-        k = self.supersample
-        if k > 1:  # the nearest surface on the pixel's central ray(s)
-            h, w = depth.shape
-            mid = [k // 2] if k % 2 else [k // 2 - 1, k // 2]
-            depth = depth.reshape(h, w // k, k)[:, :, mid].min(axis=2)
         return np.ascontiguousarray(depth, dtype=np.float32)
 
     def render(self, pose: SE2, t: float, rng: np.random.Generator) -> RenderedViews:
@@ -1121,18 +1164,27 @@ class Renderer:
         self, view: _View, rc: RayCast, t: float, noise: NDArray[np.float32]
     ) -> NDArray[np.uint8]:
         """Grey image of ``view`` from ``rc`` at time ``t`` with this noise (or none),
-        averaged back to the camera's width when supersampled."""
-        pm = self._maps(rc, view)
-        img = self._sample(self.scene.atlas.grey, pm)
+        its edge columns supersampled when ``rc`` has them."""
         b = self._brightness(t)
-        if self.supersample > 1 or pm.label is None or pm.tables is None:
+        atlas = self.scene.atlas.grey
+        pm = self._maps(rc, view)
+        img = self._sample(atlas, pm)
+        if pm.label is None or pm.tables is None:
             gain = pm.gain if b == 1.0 else pm.gain * np.float32(b)
-            shaded = cv2.multiply(img, gain, dtype=cv2.CV_32F)
-            return self._add_noise(self._narrow(shaded), noise)
-        # The same products per pixel, taken from the table each pixel sees.
-        gain_t = pm.tables[0] if b == 1.0 else pm.tables[0] * np.float32(b)
-        out = np.empty_like(img)
-        _k_shade(img, pm.label, gain_t, noise, out)
+            out = self._add_noise(cv2.multiply(img, gain, dtype=cv2.CV_32F), noise)
+        else:
+            # The same products per pixel, taken from the table each pixel sees.
+            gain_t = pm.tables[0] if b == 1.0 else pm.tables[0] * np.float32(b)
+            out = np.empty_like(img)
+            _k_shade(img, pm.label, gain_t, noise, out)
+        fine = self._fine(rc, view, atlas, b)
+        if fine is not None:
+            cols = fine[0]
+            own = img[:, cols] * (pm.columns_gain(cols) * np.float32(b))
+            mixed = self._blend(own, fine)
+            out[:, cols] = self._add_noise(
+                mixed, noise.reshape(img.shape)[:, cols] if noise.size else noise
+            )
         return out
 
     @staticmethod
@@ -1140,13 +1192,63 @@ class Renderer:
         """The atlas sampled at every pixel of ``pm`` (bilinear)."""
         return cv2.remap(atlas, pm.mapx, pm.mapy, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
 
-    def _narrow(self, img: NDArray[np.float32]) -> NDArray[np.float32]:
-        """A wide image (H, k W[, 3]) averaged back to the camera's width."""
-        k = self.supersample
-        if k == 1:
-            return img
-        h, w = img.shape[:2]
-        return cv2.resize(img, (w // k, h), interpolation=cv2.INTER_AREA)
+    def _shaded(
+        self, atlas: NDArray[np.uint8], rc: RayCast, view: _View, b: float
+    ) -> NDArray[np.float32]:
+        """``view`` sampled from ``atlas`` (grey or RGB) and shaded, at brightness ``b``."""
+        pm = self._maps(rc, view)
+        img = self._sample(atlas, pm)
+        gain = pm.gain if b == 1.0 else pm.gain * np.float32(b)
+        if img.ndim == 3:
+            gain = cv2.merge([gain, gain, gain])
+        return cv2.multiply(img, gain, dtype=cv2.CV_32F)
+
+    def _fine(
+        self, rc: RayCast, view: _View, atlas: NDArray[np.uint8], b: float
+    ) -> tuple[NDArray[np.intp], NDArray[np.float32], NDArray[np.float32]] | None:
+        """The sub-pixel rays of ``rc.fine`` in ``view``, shaded and summed per
+        pixel: its (P,) columns, (P,) number of its ``supersample`` slots not
+        cast (the pixel's own ray stands for them) and (H, P[, 3]) sums; None
+        when there are none."""
+        fine = rc.fine
+        if fine is None or not fine.rays[view.group].size:
+            return None
+        rays = fine.rays[view.group]
+        sub_view = fine.views.get(view.name)
+        if sub_view is None:
+            sub_view = dataclasses.replace(view, width=int(rays.size))
+            fine.views[view.name] = sub_view
+        sub = self._shaded(atlas, fine.cast, sub_view, b)
+        per_pixel = fine.sums.get(view.group)
+        if per_pixel is None:
+            cols, which, count = np.unique(
+                rays // self.supersample, return_inverse=True, return_counts=True
+            )
+            # Per-pixel sums as a sparse matrix product: far faster than a
+            # segmented reduction across the image's columns.
+            n = rays.size
+            pick = csr_matrix((np.ones(n, np.float32), (which, np.arange(n))), shape=(cols.size, n))
+            per_pixel = (cols, (self.supersample - count).astype(np.float32), pick)
+            fine.sums[view.group] = per_pixel
+        cols, rest, pick = per_pixel
+        flat = np.moveaxis(sub, 1, 0).reshape(rays.size, -1)
+        sums = pick @ flat
+        return (
+            cols,
+            rest,
+            np.moveaxis(sums.reshape(cols.size, *sub.shape[:1], *sub.shape[2:]), 0, 1),
+        )
+
+    def _blend(
+        self,
+        own: NDArray[np.float32],
+        fine: tuple[NDArray[np.intp], NDArray[np.float32], NDArray[np.float32]],
+    ) -> NDArray[np.float32]:
+        """Shaded edge pixels: the mean of their own ray ``own`` (H, P[, 3]), for
+        the slots not cast, and their sub-pixel rays."""
+        _, rest, sums = fine
+        rest = rest.reshape((1, -1) + (1,) * (own.ndim - 2))
+        return (own * rest + sums) * np.float32(1.0 / self.supersample)
 
     def _noise_slice(self, n: int, rng: np.random.Generator) -> NDArray[np.float32]:
         """``n`` noise values from the pool at a random offset (none without noise)."""
@@ -1170,8 +1272,10 @@ class Renderer:
         c, s = math.cos(pose.theta), math.sin(pose.theta)
         return (pose.x + c * g.x - s * g.y, pose.y + s * g.x + c * g.y, pose.theta + g.yaw)
 
-    def _rays(self, pose: SE2) -> _Rays:
-        """The column rays of every group at ``pose``."""
+    def _rays(self, pose: SE2, sub: list[NDArray[np.intp]] | None = None) -> _Rays:
+        """The column rays of every group at ``pose``; with ``sub``, only those
+        rays (per group, increasing) of the ``supersample`` times finer grid
+        whose ray m lies at column (m + 1/2) / k - 1/2."""
         px, py, cf, sf = [], [], [], []
         for g in self._groups:
             x, y, phi = self._centre(g, pose)
@@ -1179,9 +1283,17 @@ class Renderer:
             py.append(y)
             cf.append(math.cos(phi))
             sf.append(math.sin(phi))
-        widths = np.array([len(g.a) for g in self._groups], np.intp)
+        k = self.supersample if sub is not None else 1
+        g_cx = np.array([g.cx * k + 0.5 * (k - 1) for g in self._groups])
+        g_fx = np.array([g.fx * k for g in self._groups])
+        grid_w = np.array([len(g.a) * k for g in self._groups], np.intp)
+        if sub is None:
+            widths = grid_w
+            a = np.concatenate([g.a for g in self._groups])
+        else:
+            widths = np.array([len(m) for m in sub], np.intp)
+            a = np.concatenate([(cx - m) / fx for cx, fx, m in zip(g_cx, g_fx, sub, strict=True)])
         rep = np.repeat(np.arange(len(self._groups)), widths)
-        a = np.concatenate([g.a for g in self._groups])
         g_cf, g_sf = np.array(cf), np.array(sf)
         return _Rays(
             px=np.array(px)[rep],
@@ -1194,15 +1306,18 @@ class Renderer:
             g_py=np.array(py),
             g_cf=g_cf,
             g_sf=g_sf,
-            g_cx=np.array([g.cx for g in self._groups]),
-            g_fx=np.array([g.fx for g in self._groups]),
+            g_cx=g_cx,
+            g_fx=g_fx,
             g_w=widths,
             g_off=np.cumsum(widths) - widths,
+            g_grid_w=grid_w,
+            g_sub=sub,
         )
 
-    def _cast_all(self, pose: SE2) -> list[_GroupCast]:
-        """Hits of every column of every group, in one batch, as per-group layers."""
-        rays = self._rays(pose)
+    def _cast_all(self, pose: SE2, sub: list[NDArray[np.intp]] | None = None) -> list[_GroupCast]:
+        """Hits of every column of every group (or of the ``sub`` rays, see
+        :meth:`_rays`), in one batch, as per-group layers."""
+        rays = self._rays(pose, sub)
         hits = _Hits()
         sc = self.scene
         _plane_hits(hits, rays, sc.planes)
@@ -1696,7 +1811,12 @@ class _Rays:
     g_fx: NDArray[np.float64]
     g_w: NDArray[np.intp]
     g_off: NDArray[np.intp]
-    """(G,) principal column, focal length, width and first virtual column of each group."""
+    """(G,) principal column and focal length of each group's ray grid, its
+    number of rays and its first virtual column."""
+    g_grid_w: NDArray[np.intp]
+    """(G,) width of each group's ray grid (equals g_w unless a subset is cast)."""
+    g_sub: list[NDArray[np.intp]] | None = None
+    """Per group, the (increasing) grid columns cast, or None: all of them."""
 
     def camera_frame(
         self, x: NDArray[np.float64], y: NDArray[np.float64]
@@ -1726,12 +1846,17 @@ def _columns(
     """
     n = a_lo.shape[1]
     cx, fx = rays.g_cx[:, None], rays.g_fx[:, None]
-    w = rays.g_w[:, None]
+    w = rays.g_grid_w[:, None]
     with np.errstate(invalid="ignore"):
         u_lo = np.ceil(cx - fx * a_hi - 1e-6)
         u_hi = np.floor(cx - fx * a_lo + 1e-6)
     u_lo = np.clip(np.nan_to_num(u_lo, nan=1e9), 0, w).astype(np.intp)
     u_hi = np.clip(np.nan_to_num(u_hi, nan=-1.0), -1, w - 1).astype(np.intp)
+    if rays.g_sub is not None:
+        # Grid spans -> spans of the cast subset (contiguous, as it increases).
+        for g, m in enumerate(rays.g_sub):
+            u_lo[g] = np.searchsorted(m, u_lo[g], side="left")
+            u_hi[g] = np.searchsorted(m, u_hi[g], side="right") - 1
     counts = np.where(ok, np.maximum(u_hi - u_lo + 1, 0), 0).ravel()
     total = int(counts.sum())
     entry = np.repeat(np.arange(counts.size), counts)
@@ -1923,14 +2048,64 @@ def _top_hits(
     )
 
 
-def _widened(cam: MountedCamera, k: int) -> MountedCamera:
-    """``cam`` with ``k`` columns per column: pixel j of ``cam`` spans columns
-    k j .. k j + k - 1 of the result, whose centres average to its centre."""
-    if k == 1:
-        return cam
-    i = cam.intrinsics
-    wide = dataclasses.replace(i, width=i.width * k, fx=i.fx * k, cx=i.cx * k + 0.5 * (k - 1))
-    return dataclasses.replace(cam, intrinsics=wide)
+def _edge_pairs(gc: _GroupCast) -> NDArray[np.intp]:
+    """(N,) columns j of a group cast such that a discontinuity lies between
+    column j and j + 1, increasing.
+
+    A discontinuity is a layer that starts or ends, another surface (texture
+    tile or kind), a height span that steps, or a step in inverse depth or
+    shading that the neighbouring column pairs do not continue (so a slanted
+    wall or a round pillar, whose inverse depth and shading change smoothly,
+    is not one; its silhouette is).
+    """
+    k, w = gc.layers, gc.t.shape[1]
+    if k == 0 or w < 2:
+        return np.zeros(0, np.intp)
+    fin = np.isfinite(gc.t[:k])
+    both = fin[:, 1:] & fin[:, :-1]
+    with np.errstate(divide="ignore"):
+        inv = np.where(fin, 1.0 / gc.t[:k], 0.0)
+    scale = np.maximum(inv[:, 1:], inv[:, :-1])
+
+    def unexplained(x: NDArray[np.floating[Any]]) -> NDArray[np.floating[Any]]:
+        """Per pair, the smallest change of its step against either
+        neighbouring pair (|step| when neither is on the same surface)."""
+        d = np.where(both, x[:, 1:] - x[:, :-1], np.nan)
+        prev = np.full_like(d, np.nan)
+        prev[:, 1:] = d[:, :-1]
+        after = np.full_like(d, np.nan)
+        after[:, :-1] = d[:, 1:]
+        out = np.abs(d)
+        for o in (prev, after):
+            dd = np.abs(d - o)
+            out = np.where(np.isfinite(dd), np.fmin(out, dd), out)
+        return np.nan_to_num(out, nan=0.0)
+
+    def step(x: NDArray[np.float32], tol: float) -> NDArray[np.bool_]:
+        return np.abs(x[:k, 1:] - x[:k, :-1]) > tol
+
+    with np.errstate(invalid="ignore"):
+        other = (
+            (unexplained(inv) > EDGE_DEPTH_JUMP * scale)
+            | (unexplained(gc.gain[:k].astype(np.float64)) > EDGE_GAIN_STEP)
+            | (gc.tile[:k, 1:] != gc.tile[:k, :-1])
+            | (gc.kind[:k, 1:] != gc.kind[:k, :-1])
+            | step(gc.z0, EDGE_HEIGHT_STEP)
+            | step(gc.z1, EDGE_HEIGHT_STEP)
+        )
+    return np.flatnonzero(((fin[:, 1:] != fin[:, :-1]) | (both & other)).any(axis=0))
+
+
+def _sub_rays(pairs: NDArray[np.intp], k: int) -> NDArray[np.intp]:
+    """Rays of the k times finer grid (see :class:`_FineCast`) between the
+    centres of columns j and j + 1 for every j in ``pairs``: the half of each
+    pixel where the discontinuity can lie (increasing, unique)."""
+    off = np.arange(k) - 0.5 * (k - 1)
+    right, left = np.flatnonzero(off > 0), np.flatnonzero(off < 0)
+    m = np.concatenate(
+        [(pairs[:, None] * k + right).ravel(), ((pairs[:, None] + 1) * k + left).ravel()]
+    )
+    return np.unique(m)
 
 
 def _check_camera(cam: MountedCamera, world: World) -> None:

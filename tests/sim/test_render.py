@@ -394,9 +394,14 @@ def test_grid_world_wall_depth_and_disparity(config: Config, rig: Rig) -> None:
 # --------------------------------------------------------------------------- noise, errors
 
 
-def test_same_seed_same_images_other_seed_other_noise(config: Config, rig: Rig) -> None:
-    sim = dataclasses.replace(config.sim, image_noise=2.0, brightness_change=0.0)
-    world = world_of(cross_wall(3.0))
+@pytest.mark.parametrize("supersample", [1, 5])
+def test_same_seed_same_images_other_seed_other_noise(
+    config: Config, rig: Rig, supersample: int
+) -> None:
+    sim = dataclasses.replace(
+        config.sim, image_noise=2.0, brightness_change=0.0, supersample=supersample
+    )
+    world = world_of(cross_wall(3.0), cross_wall(1.5, y_left=0.0, name="n", surface=PANELS))
     r = Renderer(world, rig, sim)
     a = r.render(ORIGIN, 0.0, np.random.default_rng(7))
     b = r.render(ORIGIN, 0.0, np.random.default_rng(7))
@@ -404,7 +409,8 @@ def test_same_seed_same_images_other_seed_other_noise(config: Config, rig: Rig) 
     for name in ("ref", "right", "top", "colour"):
         assert np.array_equal(getattr(a, name), getattr(b, name))
         assert not np.array_equal(getattr(a, name), getattr(c, name))
-    clean = Renderer(world, rig, quiet(config)).grey("ref", ORIGIN, 0.0, np.random.default_rng(0))
+    clean_sim = dataclasses.replace(quiet(config), supersample=supersample)
+    clean = Renderer(world, rig, clean_sim).grey("ref", ORIGIN, 0.0, np.random.default_rng(0))
     noise = a.ref.astype(float) - clean.astype(float)
     assert noise.std() == pytest.approx(2.0, rel=0.15)
     assert abs(noise.mean()) < 0.2
@@ -512,23 +518,31 @@ def test_compiled_pixel_maps_equal_the_numpy_reference(config: Config, rig: Rig,
     from robot.sim.worldfile import load_world
 
     world = load_world(name)
-    r = Renderer(world, rig, config.sim)
+    r = Renderer(world, rig, dataclasses.replace(config.sim, supersample=5))
     pts = np.concatenate([np.asarray(w.points, float) for w in world.walls])
     lo, hi = pts.min(axis=0), pts.max(axis=0)
     rng = np.random.default_rng(7)
-    tops = 0
+    tops = fine = 0
     for _ in range(25):
         x, y = rng.uniform(lo, hi)
         rc = r.cast(SE2(float(x), float(y), float(rng.uniform(-math.pi, math.pi))))
-        for cam in r.camera_names:
-            view = r._view(cam)
-            want = r._maps_numpy(rc, view)
-            got = r._maps_compiled(rc, view)
+        cases = [(rc, r._view(cam)) for cam in r.camera_names]
+        if rc.fine is not None:  # and the sub-pixel rays of the edge pixels
+            for cam in r.camera_names:
+                view = r._view(cam)
+                width = rc.fine.rays[view.group].size
+                if width:
+                    cases.append((rc.fine.cast, dataclasses.replace(view, width=width)))
+                    fine += 1
+        for cast, view in cases:
+            want = r._maps_numpy(cast, view)
+            got = r._maps_compiled(cast, view)
             tops += got.top_px.size
             for f in ("mapx", "mapy", "gain", "is_h", "t_pix", "top_px", "top_depth"):
                 a, b = getattr(want, f), getattr(got, f)
                 assert a.dtype == b.dtype and a.shape == b.shape, f
                 assert np.array_equal(a, b, equal_nan=a.dtype.kind == "f"), f
+    assert fine > 0
     if name == "reception":
         assert tops > 0  # the people's heads and the tables are seen from above
 
@@ -585,8 +599,8 @@ def occluding_edge_track(config: Config, rig: Rig, supersample: int) -> np.ndarr
 
 def test_supersampling_blends_occluding_edges_over_the_pixel(config: Config, rig: Rig) -> None:
     """One ray per column draws an occluding edge at a pixel boundary whatever
-    its true position (errors up to half a pixel); four rays per column blend
-    the edge pixel, so the edge moves smoothly with the camera."""
+    its true position (errors up to half a pixel); four rays across the edge
+    pixels blend them, so the edge moves smoothly with the camera."""
     single = occluding_edge_track(config, rig, 1)
     quad = occluding_edge_track(config, rig, 4)
     assert np.abs(single).max() > 0.3
@@ -603,3 +617,86 @@ def test_supersampling_blends_occluding_edges_over_the_pixel(config: Config, rig
         3.0 - rig.stereo.reference.mount.x, abs=1e-4
     )
     assert r.camera("ref") == rig.stereo.reference
+
+
+def test_sub_rays_fill_the_pixel_halves_next_to_each_discontinuity() -> None:
+    from robot.sim.render import _sub_rays
+
+    # k = 5: offsets -0.4, -0.2, 0 (the pixel's own ray), 0.2, 0.4.
+    assert _sub_rays(np.array([3]), 5).tolist() == [18, 19, 20, 21]
+    # k = 4: offsets -3/8, -1/8, 1/8, 3/8; pixel 4 lies between two discontinuities.
+    assert _sub_rays(np.array([3, 4]), 4).tolist() == list(range(14, 22))
+    assert _sub_rays(np.zeros(0, np.intp), 3).size == 0
+
+
+def test_edge_pairs_are_occluding_edges_not_slanted_walls_or_round_pillars(
+    config: Config, rig: Rig
+) -> None:
+    """Discontinuities lie where a wall ends or a pillar's silhouette is, not
+    across a slanted wall or a pillar's round face."""
+    from robot.sim.render import _edge_pairs
+
+    m, k = rig.stereo.reference.mount, rig.stereo.intrinsics
+    plain = Surface("plain", 90.0, (90, 90, 90), 5)
+    ends = ((m.x + 2.0, m.y + 1.2), (m.x + 6.0, m.y - 0.2))
+    slanted = Wall("s", np.array(ends), 2.6, plain, 0.0)
+    pillar = Pillar("p", (m.x + 4.0, m.y - 1.5), 0.3, 2.6, Surface("plain", 230.0, (230,) * 3, 6))
+    world = world_of(cross_wall(m.x + 9.0), slanted, pillars=(pillar,))
+    r = Renderer(world, rig, dataclasses.replace(quiet(config), supersample=5))
+    pairs = _edge_pairs(r.cast(ORIGIN).groups[r._view("ref").group])
+
+    def column(bearing: float) -> float:
+        return k.cx - k.fx * math.tan(bearing)
+
+    d = math.hypot(4.0, 1.5)
+    truth = [column(math.atan2(y - m.y, x - m.x)) for x, y in ends]
+    truth += [column(math.atan2(-1.5, 4.0) + s * math.asin(0.3 / d)) for s in (-1, 1)]
+    # Each edge lies between the centres of columns j and j + 1.
+    for u in truth:
+        assert int(math.floor(u)) in pairs, u
+    # None inside the slanted wall; on the pillar only near its limbs, where
+    # depth and shading curve steeply.
+    assert all(min(abs(j + 0.5 - u) for u in truth) < 3.0 for j in pairs), pairs
+    inside = truth[:2]
+    assert not any(min(inside) + 1 < j < max(inside) - 2 for j in pairs)
+
+
+def test_edge_supersampling_equals_casting_every_column_k_times(config: Config, rig: Rig) -> None:
+    """Away from discontinuities a pixel sees one surface, so supersampling
+    only the edge pixels gives about the image that casting every pixel's k
+    rays gives (up to the fine texture they average), while one ray per
+    pixel is far off at the edges."""
+    from robot.sim.render import RayCast, _FineCast
+
+    m = rig.stereo.reference.mount
+    near = cross_wall(
+        m.x + 2.0, y_left=1.0, y_right=0.3, surface=Surface("plain", 60.0, (60,) * 3, 1)
+    )
+    grey = Surface("plain", 130.0, (130,) * 3, 3)
+    mid = cross_wall(m.x + 4.0, y_left=-0.2, y_right=-1.0, name="m", surface=grey)
+    far = cross_wall(m.x + 6.0, surface=Surface("plain", 200.0, (200,) * 3, 2))
+    world = world_of(near, mid, far)
+    k = 5
+    r = Renderer(world, rig, dataclasses.replace(quiet(config), supersample=k))
+    one = Renderer(world, rig, quiet(config))
+    band = slice(int(rig.stereo.intrinsics.cy) - 10, int(rig.stereo.intrinsics.cy) + 10)
+    rng = np.random.default_rng(0)
+    err_fine, err_one = [], []
+    for dy in np.linspace(0.0, 0.02, 5):
+        pose = SE2(0.0, float(dy), 0.0)
+        rc = r.cast(pose)
+        assert rc.fine is not None and rc.fine.rays[0].size == 4 * (k - 1)  # 3 walls, 4 edges
+        every = [np.arange(len(g.a) * k) for g in r._groups]
+        brute = RayCast(
+            pose, rc.groups, fine=_FineCast(every, RayCast(pose, r._cast_all(pose, every)))
+        )
+        want = r.grey("ref", brute, 0.0, rng)[band].astype(int)
+        got = r.grey("ref", rc, 0.0, rng)[band].astype(int)
+        single = one.grey("ref", pose, 0.0, rng)[band].astype(int)
+        cols = np.unique(rc.fine.rays[0] // k)
+        err_fine.append(np.abs(got - want)[:, cols].mean())
+        err_one.append(np.abs(single - want)[:, cols].mean())
+        assert np.array_equal(r.depth("ref", rc), one.depth("ref", pose))
+    # The edges sweep over a pixel as the camera slides 2 cm.
+    assert max(err_fine) < 2.0
+    assert np.mean(err_one) > 4.0 * np.mean(err_fine)
