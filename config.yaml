@@ -353,6 +353,11 @@ planning:
     bump_radius: 0.2          # m
     backoff_distance: 0.15    # m
     backoff_speed: 0.08       # m/s
+    doorway_jamb_clearance: 0.1  # m from each jamb of a door the wall model found (its frame, its error)
+    doorway_depth: 0.4        # m either side of the door's line
+    doorway_jamb_zone: 0.15   # m: the inflated marks of what stands at a jamb give way to the passage
+    door_view_distance: 1.2   # m: a doorway with an unseen far side is looked at square-on from here
+    door_view_probe: 0.5      # m: the patch beyond it that tells
 
 headless:
   duration: 60.0

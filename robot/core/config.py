@@ -907,6 +907,22 @@ class ExploreConfig:
     """Distance backed off after a bump, m."""
     backoff_speed: float = spec(gt=0.0, le=1.0)
     """Speed of backing off, m/s."""
+    doorway_jamb_clearance: float = spec(ge=0.0, le=0.5)
+    """Distance a doorway passage keeps from each jamb of a door the wall
+    model found, m (the jambs' position error; a door's extent found from its
+    frame's outer edges includes the frame)."""
+    doorway_depth: float = spec(ge=0.0, le=2.0)
+    """Extent of a doorway passage either side of the door's line, m."""
+    door_view_distance: float = spec(gt=0.0, le=5.0)
+    """A doorway whose far side is still unseen is looked at square-on from
+    this far in front of its centre, m."""
+    door_view_probe: float = spec(gt=0.0, le=5.0)
+    """Radius of the patch beyond the doorway (behind its passage) whose
+    seen fraction tells whether the far side is still unseen, m."""
+    doorway_jamb_zone: float = spec(ge=0.0, le=1.0)
+    """Within this of a doorway passage's sides, the free space's solid marks
+    are the inflated ones of what stands at the jambs (their feet, an open
+    door's leaf) and give way to the passage, m."""
 
 
 @dataclass(frozen=True)

@@ -10,10 +10,14 @@ the building, and stop when nothing new is reachable.
 
 Each plan (:meth:`ExplorePlanner.update` in mode ``plan``):
 
-1. Clearance: the merged free space (minus cells an obstacle grid marks
-   occupied and places the robot bumped into) gives each cell its distance to
-   the nearest non-free cell; the robot's centre may go where that distance
-   reaches its radius plus ``margin``.
+1. Clearance: the merged free space (plus the passages through the doors
+   the wall model found, minus cells an obstacle grid marks occupied and
+   places the robot bumped into) gives each cell its distance to the nearest
+   non-free cell; the robot's centre may go where that distance reaches its
+   radius plus ``margin``. A doorway passage spans the door between its
+   jambs, where the free space's own margins around the jambs would
+   otherwise close a 90 cm doorway to a 65 cm robot (see
+   :meth:`ExplorePlanner._passages`).
 2. Frontiers: cells seen free next to cells neither seen nor solid (the edge
    of what the views covered: the ends of the field of view, gaps between
    ribbons that look different in both images, open doorways). A cluster's
@@ -72,7 +76,7 @@ from robot.core.config import ExploreConfig, LimitsConfig
 from robot.core.errors import check_stage_time
 from robot.core.geometry import SE2, wrap_angle
 from robot.core.messages import VelocityCommand
-from robot.mapping.free_space import FreeSpace
+from robot.mapping.free_space import LOW, OBSTACLE, SEEN, FreeSpace
 from robot.planning import raster
 
 
@@ -140,6 +144,8 @@ class _Plan:
     path: NDArray[np.float64]
     look: NDArray[np.float64]
     """Point to look at from the goal."""
+    square: bool = False
+    """Look straight at ``look`` (a doorway), not just well inside the view."""
 
 
 @dataclass
@@ -213,6 +219,8 @@ class ExplorePlanner:
         self.a_max = float(limits.max_accel)
         self._rng = rng
         self._state = _State()
+        self._closed = np.zeros((0, 2, 2))
+        self._doorways = np.zeros((0, 2, 2))
 
     def reset(self) -> None:
         """Start over (a new exploration)."""
@@ -229,15 +237,19 @@ class ExplorePlanner:
         bumped: bool = False,
         ready: bool = True,
         closed: NDArray[np.float64] | None = None,
+        doorways: NDArray[np.float64] | None = None,
     ) -> ExploreStep:
         """The velocity to request now, and what the planner is doing.
 
         ``closed`` (K, 2, 2): segments known to be solid (the wall model's
-        walls and closed doors); no frontier lies across them.
+        walls and closed doors); no frontier lies across them. ``doorways``
+        (D, 2, 2): jamb-to-jamb segments of doors that may be open (see
+        :meth:`_passages`).
         """
         check_stage_time("ExplorePlanner.update", t)
         st = self._state
         self._closed = np.zeros((0, 2, 2)) if closed is None else np.asarray(closed, float)
+        self._doorways = _segments("doorways", doorways)
         self._plans = 0
         if st.t0 is None:
             st.t0 = t
@@ -462,10 +474,11 @@ class ExplorePlanner:
         if np.linalg.norm(plan.goal - pose.translation) <= max(
             self.cfg.lookahead, self.cfg.min_step
         ):
-            # Turn only until the frontier is well inside the field of view.
+            # Turn only until the frontier is well inside the field of view
+            # (straight at a doorway).
             look = math.atan2(plan.look[1] - pose.y, plan.look[0] - pose.x)
             err = wrap_angle(look - pose.theta)
-            inside = math.radians(self.cfg.look_inside_deg)
+            inside = 0.0 if plan.square else math.radians(self.cfg.look_inside_deg)
             if abs(err) <= inside:
                 self._looked()
                 st.mode = "plan"
@@ -591,8 +604,77 @@ class ExplorePlanner:
         self._window = (origin, res)
         if j1 <= j0 or i1 <= i0:
             return np.zeros((1, 1), np.float32)
-        usable = free.free[i0:i1, j0:j1] & ~self._blocked(free, obstacles, i0, i1, j0, j1)
-        return raster.clearance(usable, res)
+        return raster.clearance(self._usable(free, obstacles, i0, i1, j0, j1), res)
+
+    def _usable(
+        self,
+        free: FreeSpace,
+        obstacles: Sequence[OccupiedCells],
+        i0: int,
+        i1: int,
+        j0: int,
+        j1: int,
+    ) -> NDArray[np.bool_]:
+        """Cells of the window [i0:i1, j0:j1] the robot's centre may be near:
+        the merged free space and the doorway passages, less what the obstacle
+        grids and the bumps block."""
+        usable = free.free[i0:i1, j0:j1] | self._passages(free, i0, i1, j0, j1)
+        return usable & ~self._blocked(free, obstacles, i0, i1, j0, j1)
+
+    def _passages(self, free: FreeSpace, i0: int, i1: int, j0: int, j1: int) -> NDArray[np.bool_]:
+        """Doorway passages in the window [i0:i1, j0:j1] of ``free``'s raster.
+
+        The free space marks what stands at a jamb (its foot, an open door's
+        leaf at the hinge) solid with a radius and keeps a margin from it, as
+        it must for objects it knows only roughly: two jambs then close a
+        90 cm doorway to a 65 cm robot. A door the wall model found has its
+        jambs localised to a few centimetres, so the passage between them
+        (``doorway_jamb_clearance`` from each, ``doorway_depth`` either side
+        of the door's line) takes their place: within ``doorway_jamb_zone``
+        of its sides the free space's solid marks are the jambs' inflated
+        ones and give way (and the jambs' feet, never inside a view, count
+        as seen); elsewhere a cell is passable when it was seen free and is
+        not marked solid. A closed door gives no passage: nothing behind it
+        was seen free.
+        """
+        out = np.zeros((i1 - i0, j1 - j0), dtype=bool)
+        doors = self._doorways
+        if not doors.shape[0] or not out.size:
+            return out
+        cfg = self.cfg
+        res = free.resolution
+        jc, depth, zone = cfg.doorway_jamb_clearance, cfg.doorway_depth, cfg.doorway_jamb_zone
+        cells = free.cells[i0:i1, j0:j1]
+        seen = (cells & SEEN) > 0
+        solid = (cells & (OBSTACLE | LOW)) > 0
+        for a, b in doors:
+            u = b - a
+            width = float(np.linalg.norm(u))
+            if width <= 2.0 * jc:
+                continue
+            u = u / width
+            n = np.array([-u[1], u[0]])
+            corners = np.array(
+                [a + s * n for s in (-depth, depth)] + [b + s * n for s in (-depth, depth)]
+            )
+            lo = np.floor((corners.min(axis=0) - free.origin) / res).astype(int)
+            hi = np.ceil((corners.max(axis=0) - free.origin) / res).astype(int) + 1
+            bj0, bi0 = max(lo[0], j0), max(lo[1], i0)
+            bj1, bi1 = min(hi[0], j1), min(hi[1], i1)
+            if bj1 <= bj0 or bi1 <= bi0:
+                continue
+            jj, ii = np.meshgrid(np.arange(bj0, bj1), np.arange(bi0, bi1))
+            dx = free.origin[0] + (jj + 0.5) * res - a[0]
+            dy = free.origin[1] + (ii + 0.5) * res - a[1]
+            along = dx * u[0] + dy * u[1]
+            across = np.abs(dx * n[0] + dy * n[1])
+            inside = (along >= jc) & (along <= width - jc) & (across <= depth)
+            side = np.minimum(along - jc, width - jc - along) <= zone
+            foot = side & (across <= zone)
+            win = np.s_[bi0 - i0 : bi1 - i0, bj0 - j0 : bj1 - j0]
+            ok = inside & (seen[win] | foot) & (~solid[win] | side)
+            out[win] |= ok
+        return out
 
     def _move_clear(
         self,
@@ -627,7 +709,7 @@ class ExplorePlanner:
         k = max(1, int(round(cfg.plan_resolution / res)))
         pres = k * res
         h, w = free.shape
-        usable = free.free & ~self._blocked(free, obstacles, 0, h, 0, w)
+        usable = self._usable(free, obstacles, 0, h, 0, w)
         clear = raster.clearance(usable, res)
         need = self.radius + cfg.margin
         ok_p = raster.pool(clear >= need, k, "max")
@@ -725,9 +807,20 @@ class ExplorePlanner:
         sj = np.rint(cj[:, None] + (tj - cj)[:, None] * f).astype(np.intp)
         in_sight = np.all((seen_p & ~obst_p)[si, sj], axis=1)
         ci, cj = ci[in_sight], cj[in_sight]
+        lab = cluster_of[ci, cj]
+        cx = free.origin[0] + (centroids[lab, 0] + 0.5) * pres
+        cy = free.origin[1] + (centroids[lab, 1] + 0.5) * pres
+        value = np.minimum(gain[lab], cfg.max_frontier_gain)
+        # Square-on views of the doorways whose rooms are still unseen: each
+        # a target of its own (label n_lab + d), worth a whole room.
+        di, dj, dx_, dy_ = self._door_views(free, geo, pres)
+        n_door = di.shape[0]
+        ci, cj = np.concatenate([ci, di]), np.concatenate([cj, dj])
+        lab = np.concatenate([lab, n_lab + np.arange(n_door)])
+        cx, cy = np.concatenate([cx, dx_]), np.concatenate([cy, dy_])
+        value = np.concatenate([value, np.full(n_door, cfg.max_frontier_gain)])
         if ci.shape[0] == 0:
             return None, "no frontier reachable"
-        lab = cluster_of[ci, cj]
         # Time to get to each candidate and look: turn towards it, drive the
         # path, turn towards the frontier (rotation is slow, and a look aside
         # is usually followed by a turn back: turn_cost_factor).
@@ -736,21 +829,17 @@ class ExplorePlanner:
         first_dir = np.arctan2(gy - here[1], gx - here[0])
         far = np.hypot(gx - here[0], gy - here[1]) > cfg.min_step
         arrive_dir = np.where(far, first_dir, pose.theta)
-        cx = free.origin[0] + (centroids[lab, 0] + 0.5) * pres
-        cy = free.origin[1] + (centroids[lab, 1] + 0.5) * pres
         look_dir = np.arctan2(cy - gy, cx - gx)
         turn = np.where(far, np.abs(wrap_angle(first_dir - pose.theta)), 0.0)
         turn = turn + np.abs(wrap_angle(look_dir - arrive_dir))
         time = geo[ci, cj] / self.v_max + cfg.turn_cost_factor * turn / self.w_max
         # The quickest candidate of each frontier cluster.
         order = np.lexsort((time, lab))
-        ci, cj, lab = ci[order], cj[order], lab[order]
-        gx, gy, first_dir, time = gx[order], gy[order], first_dir[order], time[order]
-        first = np.concatenate([[True], lab[1:] != lab[:-1]])
-        ci, cj, lab = ci[first], cj[first], lab[first]
-        gx, gy, first_dir, time = gx[first], gy[first], first_dir[first], time[first]
-        length = np.minimum(gain[lab], cfg.max_frontier_gain)
-        utility = length / (time + cfg.time_offset)
+        first = np.concatenate([[True], lab[order][1:] != lab[order][:-1]])
+        pick = order[first]
+        ci, cj, lab, cx, cy = ci[pick], cj[pick], lab[pick], cx[pick], cy[pick]
+        gx, gy, first_dir, time = gx[pick], gy[pick], first_dir[pick], time[pick]
+        utility = value[pick] / (time + cfg.time_offset)
         choice = self._choose(utility, first_dir, gx, gy)
         goal_cell = (int(ci[choice]), int(cj[choice]))
         cells = raster.trace(pred, goal_cell)
@@ -766,20 +855,73 @@ class ExplorePlanner:
         else:
             path[0] = here
         goal = path[-1].copy()
-        members = labels == lab[choice]
-        mi, mj = np.nonzero(members)
-        mx = free.origin[0] + (mj + 0.5) * pres
-        my = free.origin[1] + (mi + 0.5) * pres
-        dd = np.hypot(mx - goal[0], my - goal[1])
-        close = dd <= float(dd.min()) + cfg.look_distance
-        look = np.array([float(mx[close].mean()), float(my[close].mean())])
+        square = bool(lab[choice] >= n_lab)
+        if square:
+            look = np.array([float(cx[choice]), float(cy[choice])])
+        else:
+            members = labels == lab[choice]
+            mi, mj = np.nonzero(members)
+            mx = free.origin[0] + (mj + 0.5) * pres
+            my = free.origin[1] + (mi + 0.5) * pres
+            dd = np.hypot(mx - goal[0], my - goal[1])
+            close = dd <= float(dd.min()) + cfg.look_distance
+            look = np.array([float(mx[close].mean()), float(my[close].mean())])
         waypoint = self._waypoint(path, free, clear, pose)
         if waypoint is None:
             # Not this target from here (the path is too tight for a straight
             # move); from elsewhere it may be (skipped while the robot stays).
             st.skipped.append((look, here.copy()))
             return None, "blocked"
-        return _Plan(goal, waypoint, path, look), ""
+        return _Plan(goal, waypoint, path, look, square), ""
+
+    def _door_views(
+        self, free: FreeSpace, geo: NDArray[np.float64], pres: float
+    ) -> tuple[NDArray[np.intp], NDArray[np.intp], NDArray[np.float64], NDArray[np.float64]]:
+        """Viewpoints square in front of the doorways whose far side is still
+        mostly unseen: ``door_view_distance`` from the door's centre along its
+        normal, on a side the robot can reach (``geo``, the planning grid's
+        path lengths). A doorway seen at a slant shows a sliver of its room;
+        seen square-on, the whole width. Returns the viewpoints' planning
+        cells (rows, columns) and the points to look at (x, y), model frame."""
+        cfg = self.cfg
+        st = self._state
+        rows: list[int] = []
+        cols: list[int] = []
+        looks: list[NDArray[np.float64]] = []
+        hp, wp = geo.shape
+        res = free.resolution
+        r_cells = max(1, int(round(cfg.door_view_probe / res)))
+        for a, b in self._doorways:
+            centre = 0.5 * (a + b)
+            u = (b - a) / max(float(np.linalg.norm(b - a)), 1e-9)
+            n = np.array([-u[1], u[0]])
+            for side in (1.0, -1.0):
+                view = centre + side * cfg.door_view_distance * n
+                beyond = centre - side * (cfg.door_view_probe + cfg.doorway_depth) * n
+                pi = int(math.floor((view[1] - free.origin[1]) / pres))
+                pj = int(math.floor((view[0] - free.origin[0]) / pres))
+                if not (0 <= pi < hp and 0 <= pj < wp) or not np.isfinite(geo[pi, pj]):
+                    continue
+                if any(np.linalg.norm(v - view) <= cfg.visited_radius for v in st.viewpoints):
+                    continue
+                if any(np.linalg.norm(c - beyond) <= r for c, r in st.given_up):
+                    continue
+                # How much of the far side has been seen.
+                bi = int(math.floor((beyond[1] - free.origin[1]) / res))
+                bj = int(math.floor((beyond[0] - free.origin[0]) / res))
+                win = free.seen[
+                    max(0, bi - r_cells) : bi + r_cells + 1, max(0, bj - r_cells) : bj + r_cells + 1
+                ]
+                if win.size and float(win.mean()) > 0.5:
+                    continue
+                rows.append(pi)
+                cols.append(pj)
+                looks.append(beyond)
+        if not rows:
+            empty = np.zeros(0, np.intp)
+            return empty, empty, np.zeros(0), np.zeros(0)
+        pts = np.array(looks)
+        return np.array(rows, np.intp), np.array(cols, np.intp), pts[:, 0], pts[:, 1]
 
     def _choose(
         self,
@@ -880,6 +1022,18 @@ class ExplorePlanner:
             if raster.swept_clear(clear, free.origin, free.resolution, here, end, self._required):
                 return end.copy()
         return None
+
+
+def _segments(name: str, segs: NDArray[np.float64] | None) -> NDArray[np.float64]:
+    """``segs`` as a (K, 2, 2) float array (none: empty); a clear error otherwise."""
+    if segs is None:
+        return np.zeros((0, 2, 2))
+    arr = np.asarray(segs, dtype=float)
+    if arr.ndim != 3 or arr.shape[1:] != (2, 2):
+        raise ValueError(f"ExplorePlanner.update: {name} must be (K, 2, 2), got shape {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"ExplorePlanner.update: {name} must be finite")
+    return arr
 
 
 def _nearest_frontier(

@@ -23,7 +23,7 @@ from robot.mapping.free_space import (
     low_obstacles,
 )
 from robot.mapping.occupancy import OccupancyGrid, OccupancyMapper
-from robot.mapping.walls import CLOSED_DOOR, WALL, WallMapper, WallModel
+from robot.mapping.walls import CLOSED_DOOR, DOOR, OPEN_DOOR, WALL, WallMapper, WallModel
 from robot.perception.dense_stereo import DenseStereo, DisparityImage
 from robot.perception.edge_stereo import EdgeMatches, EdgeStereo
 from robot.perception.radial_map import RadialMap, RadialMapper
@@ -236,7 +236,8 @@ class ExploreTask:
 
     Reads the 'walls' layer (the robot's pose in the model frame: its
     correction applied to the current odometry; its walls and closed doors
-    close the frontiers), the 'free_space' layer and, when present, the
+    close the frontiers, its other doors give doorway passages), the
+    'free_space' layer and, when present, the
     'grid' layer (its occupied cells are obstacles the planner respects,
     brought from the odometry frame into the model frame by the current
     correction). Without the edge layers it holds the robot still.
@@ -265,10 +266,14 @@ class ExploreTask:
                 else grid.correction.inverse()
             )
             obstacles.append(FramedGrid(grid.occupied, grid.origin, grid.resolution, to_model))
-        closed = None
+        closed = doorways = None
         if isinstance(walls, WallModel):
             solid = np.isin(walls.segment_kind, (WALL, CLOSED_DOOR))
             closed = np.stack([walls.segment_start[solid], walls.segment_end[solid]], axis=1)
+            maybe_open = np.isin(walls.segment_kind, (OPEN_DOOR, DOOR))
+            doorways = np.stack(
+                [walls.segment_start[maybe_open], walls.segment_end[maybe_open]], axis=1
+            )
         step = self.planner.update(
             inputs.t,
             pose,
@@ -277,6 +282,7 @@ class ExploreTask:
             bumped=inputs.base.bumpers.any,
             ready=isinstance(walls, WallModel) and walls.main_direction is not None,
             closed=closed,
+            doorways=doorways,
         )
         self.last = step
         return TaskOutput(step.command, step.status, step.done, display=step)

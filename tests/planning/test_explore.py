@@ -13,7 +13,7 @@ import pytest
 
 from robot.core.config import Config
 from robot.core.geometry import SE2
-from robot.mapping.free_space import FREE, OBSTACLE, SEEN, FreeSpace
+from robot.mapping.free_space import FREE, LOW, OBSTACLE, SEEN, FreeSpace
 from robot.planning import raster
 from robot.planning.explore import ExplorePlanner, ExploreStep
 
@@ -358,3 +358,96 @@ def test_a_step_shorter_than_arriving_is_no_step(planner: ExplorePlanner) -> Non
     far = np.array([here, here + [0.5, 0.0]])
     end = planner._waypoint(far, free, clear, SE2(2.0, 2.0, 0.0))
     assert end is not None and float(np.linalg.norm(end - here)) >= planner.cfg.arrive_distance
+
+
+def doorway_scene(blocked_middle: bool = False) -> FreeSpace:
+    """A corridor (y 1..3) and a room behind its wall (y 3.1..), seen through a
+    0.9 m doorway (x 7.0..7.9). The free space marks the jambs low obstacles
+    with a radius and keeps off them: its neck in the doorway is 0.65 m, too
+    narrow for the 0.65 m robot with its margin."""
+    shape = (140, 200)
+    free = np.zeros(shape, dtype=bool)
+    free[20:60, 2:198] = True  # corridor
+    free[62:120, 128:170] = True  # the room, as far as it was seen (x 6.4..8.5)
+    free[60:62, 140:158] = True  # the doorway
+    seen = free.copy()
+    solid = np.zeros(shape, dtype=bool)
+    solid[19, :] = solid[:, 1] = solid[:, 198] = True
+    solid[60:62, :140] = solid[60:62, 158:] = True  # the wall, 0.1 m thick
+    for x in (7.0, 7.9):
+        for y in (3.0, 3.1):
+            solid |= disc(shape, (x, y), 0.125)  # the jambs' feet, inflated
+    if blocked_middle:
+        solid |= disc(shape, (7.45, 3.2), 0.1)  # a box standing in the doorway
+    cells = np.zeros(shape, np.uint8)
+    cells[free & ~solid] |= FREE
+    cells[seen] |= SEEN
+    cells[solid] |= LOW
+    return FreeSpace(0.0, np.zeros((0, 2)), cells, (0.0, 0.0), RES, SE2(), 0.0)
+
+
+# The door as the wall model finds it: its frame's outer edges, 6 cm beyond the jambs.
+DOORWAY = np.array([[[6.94, 3.0], [7.96, 3.0]]])
+
+
+@pytest.mark.parametrize(
+    ("doorways", "blocked", "enters"),
+    [(None, False, False), (DOORWAY, False, True), (DOORWAY, True, False)],
+)
+def test_passes_a_doorway_the_wall_model_found(
+    config: Config, doorways: np.ndarray | None, blocked: bool, enters: bool
+) -> None:
+    """Through the free space's narrow neck only where the wall model found the
+    door (its jambs known to a few cm), never nearer a jamb than the body
+    radius, and not past a box standing in the doorway."""
+    planner = ExplorePlanner(
+        dataclasses.replace(config.planning.explore, initial_scan_deg=0.0),
+        config.limits,
+        RADIUS,
+        np.random.default_rng(0),
+    )
+    drive = Drive(planner, SE2(6.0, 2.0, 0.0), doorway_scene(blocked))
+    jambs = np.array([[x, y] for x in (7.0, 7.9) for y in (3.0, 3.1)])
+    deepest = drive.pose.y
+    for _ in range(2400):
+        drive.step(doorways=doorways)
+        deepest = max(deepest, drive.pose.y)
+        gap = np.linalg.norm(jambs - drive.pose.translation, axis=1).min()
+        assert gap >= RADIUS, f"{gap:.3f} m from a jamb at {drive.pose}"
+        if deepest > 4.0:
+            break
+    assert (deepest > 4.0) == enters, f"deepest y {deepest:.2f}"
+
+
+def test_doorways_must_be_segments(planner: ExplorePlanner) -> None:
+    fs = doorway_scene()
+    with pytest.raises(ValueError, match="doorways must be"):
+        planner.update(0.0, SE2(6.0, 2.0, 0.0), fs, doorways=np.zeros((2, 2)))
+
+
+def test_looks_square_on_into_a_doorway_whose_room_is_unseen(config: Config) -> None:
+    """A door the wall model found, its room not yet seen: the robot looks
+    through it square-on (which shows the room across the door's width), not
+    at a slant from wherever the doorway first came into view."""
+    scene = doorway_scene()
+    cells = scene.cells.copy()
+    cells[62:, :] = 0  # nothing seen beyond the door's line
+    cells[60:62, 140:158] &= ~FREE  # the doorway: seen, its free space kept off the jambs
+    unseen = dataclasses.replace(scene, cells=cells)
+    planner = ExplorePlanner(
+        dataclasses.replace(config.planning.explore, initial_scan_deg=0.0),
+        config.limits,
+        RADIUS,
+        np.random.default_rng(0),
+    )
+    drive = Drive(planner, SE2(2.0, 2.0, 0.0), unseen)
+    view = np.array([7.45, 3.0 - config.planning.explore.door_view_distance])
+    for _ in range(3000):
+        out = drive.step(doorways=DOORWAY)
+        at_view = np.linalg.norm(drive.pose.translation - view) < 0.25
+        door = math.atan2(3.0 - drive.pose.y, 7.45 - drive.pose.x)
+        facing = abs(math.remainder(drive.pose.theta - door, 2 * math.pi))
+        if at_view and out.mode != "move" and facing < math.radians(5.0):
+            break
+    else:
+        pytest.fail(f"never looked square-on into the doorway: {drive.pose} ({out.status})")
