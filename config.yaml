@@ -79,7 +79,7 @@ sim:
   brightness_change: 0.0  # e.g. 0.2 for a +-20% slow lighting change
   brightness_period: 60.0
   texel_size: 0.01        # renderer texture resolution, m per texel
-  supersample: 1          # rays across each pixel at an occluding edge (5: anti-aliased edges)
+  supersample: 5          # rays across each pixel next to an occluding edge (1: one ray per column)
   battery_capacity_mah: 2696.0
   battery_drain_ma: 400.0
   battery_drive_ma: 600.0

@@ -678,7 +678,7 @@ def test_edge_supersampling_equals_casting_every_column_k_times(config: Config, 
     world = world_of(near, mid, far)
     k = 5
     r = Renderer(world, rig, dataclasses.replace(quiet(config), supersample=k))
-    one = Renderer(world, rig, quiet(config))
+    one = Renderer(world, rig, dataclasses.replace(quiet(config), supersample=1))
     band = slice(int(rig.stereo.intrinsics.cy) - 10, int(rig.stereo.intrinsics.cy) + 10)
     rng = np.random.default_rng(0)
     err_fine, err_one = [], []
