@@ -100,14 +100,15 @@ _HAIR = ((40, 30, 25), (70, 50, 35), (22, 20, 22), (160, 130, 80), (110, 70, 40)
 _VERTICAL, _HORIZONTAL = 0, 1
 
 EDGE_DEPTH_JUMP = 0.02
-"""Relative depth change between neighbouring columns that makes both
-columns "edge" columns, cast again with ``sim.supersample`` rays (fraction)."""
+"""A step in a layer's inverse depth between neighbouring columns that the
+neighbouring column pairs do not continue, relative to the inverse depth,
+marks a discontinuity there (its pixels get ``sim.supersample`` rays)."""
 
 EDGE_GAIN_STEP = 0.01
-"""Shading change between neighbouring columns that does the same."""
+"""The same for a step in shading (a corner between two walls)."""
 
 EDGE_HEIGHT_STEP = 0.01
-"""Change of a layer's height span between neighbouring columns that does the same, m."""
+"""A step in a layer's height span between neighbouring columns marks one too, m."""
 
 
 class RenderError(InputError):
