@@ -248,7 +248,7 @@ class ExplorePlanner:
         """
         check_stage_time("ExplorePlanner.update", t)
         st = self._state
-        self._closed = np.zeros((0, 2, 2)) if closed is None else np.asarray(closed, float)
+        self._closed = _segments("closed", closed)
         self._doorways = _segments("doorways", doorways)
         self._plans = 0
         if st.t0 is None:

@@ -885,16 +885,18 @@ class _PixelMap:
     pixel_is_h: NDArray[np.bool_] | None = None
     pixel_t: NDArray[np.float32] | None = None
 
-    def _lookup(self, i: int) -> NDArray[np.float32]:
+    def _lookup(self, i: int, cols: NDArray[np.intp] | None = None) -> NDArray[np.float32]:
+        """(H, W) values of table ``i`` each pixel sees, or (H, P) in columns ``cols``."""
         assert self.label is not None and self.tables is not None
-        cols = np.arange(self.label.shape[0])[None, :]
-        return self.tables[i][self.label.T, cols]
+        if cols is None:
+            return self.tables[i][self.label.T, np.arange(self.label.shape[0])[None, :]]
+        return self.tables[i][self.label[cols].T, cols[None, :]]
 
     def columns_gain(self, cols: NDArray[np.intp]) -> NDArray[np.float32]:
         """(H, P) shading factor of the pixels in columns ``cols``."""
         if self.pixel_gain is not None or self.label is None or self.tables is None:
             return self.gain[:, cols]
-        return self.tables[0][self.label[cols].T, cols[None, :]]
+        return self._lookup(0, cols)
 
     @property
     def gain(self) -> NDArray[np.float32]:
