@@ -283,6 +283,8 @@ mapping:
     evidence_repeats: 4.0     # one reading's change e takes a cell at most to 4 e
     edge_columns: 3           # columns each side searched for an occluding edge
     edge_jump: 0.2            # m: obstacles this far behind such an edge are mixed pixels
+    occlusion_columns: 16     # widest band taken off an object's left rim (the right camera's occlusion)
+    occlusion_spread: 3.0     # band = 3 x the disparity step (sim: +1-3 points precision around people)
     min_logodds: -2.0         # clamp: p >= 0.12, so a freed cell can turn occupied
     max_logodds: 2.5          # clamp: p <= 0.92, so an obstacle that leaves clears
     occupied_threshold: 0.65  # p above: obstacle (ROS map_server default)

@@ -789,6 +789,16 @@ class OccupancyConfig:
     beyond an occluding edge, where stereo windows mix foreground and background
     depths: it adds no obstacle evidence and its ray frees space only up to the
     occluder's range less the margin, m (0..10)."""
+    occlusion_columns: int = spec(ge=0, le=32)
+    """Widest occlusion band taken off a foreground object's left rim, columns
+    (0..32; 0 = off): see occlusion_spread."""
+    occlusion_spread: float = spec(gt=0.0, le=10.0)
+    """Just left of a foreground object's left edge the right camera cannot see
+    the background (a band as wide as the disparity step) and the matcher
+    spreads the foreground's disparity over it: the first occlusion_spread x
+    (step, px) columns of the object add no obstacle evidence and free space
+    only up to their range less the margin, when the object goes on beyond
+    them (a thinner object keeps its columns) (0..10)."""
     min_logodds: float = spec(ge=-20.0, lt=0.0)
     """Lower clamp of a cell's log-odds (-20..0): bounds how sure a cell can become
     free, so that it turns occupied again when something moves in."""

@@ -46,6 +46,14 @@ The inverse sensor model of a reading, per image column:
   depths) adds no obstacle evidence and is freed only up to the occluder's
   range less the margin, so its mixed reading neither invents an obstacle
   behind the edge nor frees the occluder's cells.
+- The right camera's occlusion band: just left of a foreground object's left
+  edge the right camera cannot see the background, over a band as wide as
+  the disparity step, and the matcher spreads the foreground's disparity
+  over it (the object looks wider to the left). Those columns
+  (:func:`left_rim`: ``occlusion_spread`` times the step, at most
+  ``occlusion_columns``) add no obstacle evidence and are freed only up to
+  their range less the margin, when the object goes on beyond the band; an
+  object narrower than its band keeps all its columns.
 - Range-weighted hits: beyond ``hit_full_range`` a reading's obstacle evidence
   falls with the square of its range (as its range uncertainty grows), so a
   far obstacle takes several consistent readings to mark, while free
@@ -347,6 +355,51 @@ def beyond_edge(r: NDArray[np.float64], columns: int, jump: float) -> NDArray[np
         return np.isfinite(r) & (r - nearest > jump)
 
 
+_RIM_LOOKBACK = 3
+"""Columns left of a left edge searched for the background (mixed columns between)."""
+
+
+def left_rim(
+    r: NDArray[np.float64], fb: float, columns: int, spread: float, jump: float, far: float
+) -> NDArray[np.bool_]:
+    """(W,) columns in the right camera's occlusion band left of a nearer surface.
+
+    Just left of a foreground object's left edge, the right camera's view of
+    the background is hidden behind the object over a band as wide as the
+    disparity step, and the matcher's windows and smoothing spread the
+    foreground's disparity over it (and somewhat beyond). With ranges ``r``
+    (m; inf = none, taken as ``far``) and ``fb`` = fx * baseline (px m): a
+    left edge is the first of a run of columns more than ``jump`` nearer than
+    one of the 3 columns to their left (mixed columns may lie between); its band
+    is the first ``spread`` x (disparity step) columns from e, at most
+    ``columns``. The band is flagged only when the surface goes on beyond it
+    (within ``jump`` of e's range): an object narrower than its band keeps its
+    columns, so nothing thin is lost.
+    """
+    w = r.shape[0]
+    out = np.zeros(w, dtype=bool)
+    if columns <= 0 or w < 3:
+        return out
+    rf = np.minimum(np.where(np.isfinite(r), r, far), far)
+    has = np.isfinite(r)
+    left = np.full(w, -np.inf)
+    for k in range(1, _RIM_LOOKBACK + 1):
+        left[k:] = np.maximum(left[k:], rf[:-k])
+    first = cand = has & (left - rf > jump)
+    first = cand.copy()
+    first[1:] &= ~cand[:-1]
+    for e in np.flatnonzero(first):
+        # The foreground: the nearest of the edge's first columns (a ramp of
+        # mixed columns may lead down to it).
+        near = float(rf[e : e + _RIM_LOOKBACK + 1].min())
+        step = fb / near - fb / left[e]
+        band = min(columns, int(math.ceil(spread * step)))
+        beyond = e + band
+        if beyond < w and has[beyond] and abs(r[beyond] - near) <= jump:
+            out[e:beyond] = True
+    return out & has
+
+
 @dataclass(frozen=True)
 class Reading:
     """One radial map rasterised for a grid: the log-odds change of each cell it touches."""
@@ -405,6 +458,23 @@ def rasterise(
     with np.errstate(invalid="ignore"):
         mixed = has & (r - occluder > cfg.edge_jump)
     end[mixed] = occluder[mixed] - cfg.hit_sigmas * range_sigma(occluder[mixed], fb, cfg)
+    # The left rim of a foreground object: the background there is hidden from
+    # the right camera, and the matcher spreads the foreground's disparity
+    # over it. Its ray is free up to the rim's range (less the margin).
+    rim = (
+        has
+        & ~mixed
+        & left_rim(
+            np.where(has, r, np.inf),
+            fb,
+            cfg.occlusion_columns,
+            cfg.occlusion_spread,
+            cfg.edge_jump,
+            cfg.max_range,
+        )
+    )
+    end[rim] = r[rim] - cfg.hit_sigmas * sigma[rim]
+    mixed |= rim
     end = np.maximum(end, near)
     end[~np.isfinite(end)] = near
 

@@ -21,6 +21,7 @@ from robot.mapping.occupancy import (
     beyond_edge,
     expected_range,
     integrate,
+    left_rim,
     load_grid,
     logit,
     near_limit,
@@ -250,6 +251,51 @@ def test_a_mixed_column_is_free_only_up_to_its_occluder(cfg, head) -> None:
     plain = OccupancyMapper(dataclasses.replace(cfg, edge_columns=0), head)
     g0 = run(plain, fan(list(r)), 10)
     assert g0.occupied[cell(g0, *(2.52 * along))]  # without the rule: a false obstacle
+
+
+FB = 160.0 * 0.12  # fx * baseline of the default head, px m
+
+
+def test_left_rim_is_the_right_cameras_occlusion_band() -> None:
+    """A person at 2 m before a wall at 4 m: disparity step 4.8 px, so with
+    spread 3 the band is 15 columns; an object narrower than its band, a
+    slanted wall and anything with occlusion_columns 0 keep every column."""
+    r = np.full(100, 4.0)
+    r[20:60] = 2.0  # wide: its left 15 columns are flagged
+    r[70:72] = 2.0  # thin (2 columns < band): kept
+    flags = left_rim(r, FB, 16, 3.0, 0.2, 5.0)
+    np.testing.assert_array_equal(np.flatnonzero(flags), np.arange(20, 35))
+    assert not left_rim(r, FB, 0, 3.0, 0.2, 5.0).any()
+    narrow = left_rim(r, FB, 4, 3.0, 0.2, 5.0)  # the search caps the band
+    np.testing.assert_array_equal(np.flatnonzero(narrow), np.arange(20, 24))
+    slanted = np.linspace(4.0, 1.0, 100)  # range falls by 3 cm per column
+    assert not left_rim(slanted, FB, 16, 3.0, 0.2, 5.0).any()
+    # No surface to the left (nothing within range) counts as far.
+    open_left = np.full(60, np.inf)
+    open_left[20:] = 2.0
+    assert left_rim(open_left, FB, 16, 3.0, 0.2, 5.0)[20]
+
+
+def test_an_occlusion_band_adds_no_obstacle_but_a_thin_object_stays(cfg, head) -> None:
+    """The wide occluder's left rim (where the matcher spreads its disparity
+    over hidden background) marks nothing; its far side and a thin post do."""
+    r = np.full(61, 4.0)
+    r[10:40] = 2.0  # a person, columns 10-39 (bearings +6.7 ... -2.7 deg)
+    r[50:52] = 2.0  # a thin post
+    mapper = OccupancyMapper(cfg, head)
+    grid = run(mapper, fan(list(r)), 10)
+    bearings = np.radians(np.linspace(10.0, -10.0, 61))
+
+    def at(col: int, rng: float) -> tuple[int, int]:
+        return cell(grid, rng * math.cos(bearings[col]), rng * math.sin(bearings[col]))
+
+    assert not grid.occupied[at(11, 2.05)]  # in the band
+    assert grid.occupied[at(35, 2.05)]  # beyond the band
+    assert grid.occupied[at(50, 2.05)]  # the thin post
+    plain = OccupancyMapper(dataclasses.replace(cfg, occlusion_columns=0), head)
+    g0 = run(plain, fan(list(r)), 10)
+    r0, c0 = cell(g0, 2.05 * math.cos(bearings[11]), 2.05 * math.sin(bearings[11]))
+    assert g0.occupied[r0, c0]  # without the rule the band is marked
 
 
 def test_far_obstacles_need_more_evidence(cfg, head) -> None:
