@@ -35,7 +35,7 @@ from robot.core.messages import SensorFrames
 from robot.mapping.occupancy import OccupancyMapper, rasterise
 from robot.perception.dense_stereo import DenseStereo
 from robot.perception.radial_map import RadialMap, RadialMapper, RayTable, compute_radial_map
-from robot.runtime.grid_eval import SeenRaster, score_grid, walls_as_rendered
+from robot.runtime.grid_eval import SeenRaster, score_grid, thin_walls
 from robot.sim.body import Obstacles
 from robot.sim.render import Renderer
 from robot.sim.truth import true_occupancy
@@ -137,14 +137,14 @@ def quality(
     """Scores of the grid of ``views`` (true poses) against the true map."""
     res = cfg.mapping.occupancy.resolution
     truth = true_occupancy(world, res, cfg.body.height)
-    thin = true_occupancy(walls_as_rendered(world), res, cfg.body.height)
+    thin = true_occupancy(thin_walls(world), res, cfg.body.height)
     seen = SeenRaster(truth)
     for v in views:
         seen.add(v.truth, v.pose)
     grid = mapper.grid
     assert grid is not None
     out: dict[str, Any] = {}
-    for name, t in (("true_map", truth), ("walls_as_rendered", thin)):
+    for name, t in (("true_map", truth), ("thin_walls", thin)):
         s = score_grid(grid, t, seen.seen)
         out[name] = {
             "precision": s.precision,

@@ -35,12 +35,14 @@ separate mapping quality from drift the evaluator builds a parallel grid from
 the same radial maps at the true poses and reports it under the same names
 with ``_true_pose`` appended.
 
-Diagnostics (``grid_diagnostics``): the simulator renders walls and door
-leaves as planes on their centre lines while the true map (and the
-collision model) gives them their thickness, so the cameras cannot see the
-half thickness in front of each wall; the same scores against a true map
-with zero-thickness walls (``walls_as_rendered``) show the mapping without
-that mismatch. ``recall_by_view_m`` splits the true-pose recall by the
+Diagnostics (``grid_diagnostics``): a wall's face lies half its thickness
+from its centre line, which need not be on a cell boundary: the cell a face
+cuts by a centimetre or two is occupied in the true map though nearly all of
+it is free floor the cameras see (the hallway's 12 cm walls on the cell
+grid: 1 cm of each 5 cm cell along them), and the renderer draws door
+leaves as planes on their centre lines. The same scores against a true map
+with zero-thickness walls and leaves (``thin_walls``) show the mapping
+without those cells. ``recall_by_view_m`` splits the true-pose recall by the
 nearest distance a seen obstacle cell was viewed from. When the wall model
 runs, ``model_pose`` scores a third grid built at its corrected pose (the
 model frame equals the odometry frame at the start); ``odometry_pose`` scores
@@ -160,8 +162,8 @@ def recall_by_view(
     return out
 
 
-def walls_as_rendered(world: World) -> World:
-    """The world with walls and door leaves as thin as the renderer draws them (planes)."""
+def thin_walls(world: World) -> World:
+    """The world with zero-thickness walls and door leaves (planes on their centre lines)."""
     thin = 1e-3
     return dataclasses.replace(
         world,
@@ -227,7 +229,7 @@ class GridEvaluator:
         res = cfg.mapping.occupancy.resolution
         self.truth = true_occupancy(world, res, cfg.body.height)
         """True occupancy at the grid resolution (world frame)."""
-        self.truth_as_rendered = true_occupancy(walls_as_rendered(world), res, cfg.body.height)
+        self.truth_thin_walls = true_occupancy(thin_walls(world), res, cfg.body.height)
         """The same with walls and door leaves as thin as rendered."""
         self.seen = SeenRaster(self.truth)
         self.true_pose_mapper = OccupancyMapper(cfg.mapping.occupancy, self._head, localise=False)
@@ -286,15 +288,15 @@ class GridEvaluator:
         if true_grid is not None:
             out.update(_keys(score_grid(true_grid, self.truth, seen), "_true_pose"))
             rendered = {
-                **_keys(score_grid(self._grid, self.truth_as_rendered, seen), ""),
-                **_keys(score_grid(true_grid, self.truth_as_rendered, seen), "_true_pose"),
+                **_keys(score_grid(self._grid, self.truth_thin_walls, seen), ""),
+                **_keys(score_grid(true_grid, self.truth_thin_walls, seen), "_true_pose"),
             }
-            diagnostics["walls_as_rendered"] = rendered
+            diagnostics["thin_walls"] = rendered
             diagnostics["recall_by_view_m"] = recall_by_view(
                 true_grid, self.truth, self.seen.nearest
             )
-            diagnostics["recall_by_view_m_as_rendered"] = recall_by_view(
-                true_grid, self.truth_as_rendered, self.seen.nearest
+            diagnostics["recall_by_view_m_thin_walls"] = recall_by_view(
+                true_grid, self.truth_thin_walls, self.seen.nearest
             )
         model_grid = self.model_pose_mapper.grid
         if model_grid is not None and self._model_updates:

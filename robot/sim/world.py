@@ -66,7 +66,8 @@ class Wall:
     """Height above the floor, m."""
     surface: Surface
     thickness: float = 0.1
-    """Thickness used for collisions and the 3D view, m (rendered as a plane)."""
+    """Thickness, m: the renderer draws both faces, half of it either side of the
+    centre line, as the collision model and the true map have them."""
 
     def segments(self) -> NDArray[np.float64]:
         """Segments (N-1, 2, 2): start and end point of each piece."""

@@ -12,7 +12,7 @@ from robot.core.geometry import SE2
 from robot.core.gridmap import FREE, OCCUPIED, UNKNOWN, GridMap
 from robot.mapping.occupancy import OccupancyGrid, logit
 from robot.perception.radial_map import RadialMap
-from robot.runtime.grid_eval import SeenRaster, recall_by_view, score_grid, walls_as_rendered
+from robot.runtime.grid_eval import SeenRaster, recall_by_view, score_grid, thin_walls
 from robot.runtime.headless import comparable, run_headless
 from robot.sim.worldfile import load_world
 
@@ -100,9 +100,9 @@ def test_seen_cells_run_from_the_camera_to_the_first_surface() -> None:
     assert by_view["0-2"] == 1.0 and by_view["2-3"] is None
 
 
-def test_walls_as_rendered_are_thin(config: Config) -> None:
+def test_thin_walls_are_thin(config: Config) -> None:
     world = load_world("hallway")
-    thin = walls_as_rendered(world)
+    thin = thin_walls(world)
     assert all(w.thickness < 0.01 for w in thin.walls)
     assert all(d.thickness < 0.01 for d in thin.doors)
     assert thin.boxes == world.boxes and thin.people == world.people
@@ -120,7 +120,7 @@ def test_headless_report_has_the_grid_figures() -> None:
     assert report["grid_update_ms_median"] > 0
     assert math.isfinite(report["grid_recall_true_pose"])
     diag = report["grid_diagnostics"]
-    assert set(diag) >= {"walls_as_rendered", "recall_by_view_m", "odometry_pose"}
+    assert set(diag) >= {"thin_walls", "recall_by_view_m", "odometry_pose"}
     assert 0.0 <= diag["odometry_pose"]["grid_recall"] <= 1.0
     # Wall-clock figures aside, the report is a function of the seed.
     again = run_headless(cfg, task="drive", duration=2.0).report
