@@ -369,12 +369,12 @@ def left_rim(
     disparity step, and the matcher's windows and smoothing spread the
     foreground's disparity over it (and somewhat beyond). With ranges ``r``
     (m; inf = none, taken as ``far``) and ``fb`` = fx * baseline (px m): a
-    left edge is the first of a run of columns more than ``jump`` nearer than
-    one of the 3 columns to their left (mixed columns may lie between); its band
-    is the first ``spread`` x (disparity step) columns from e, at most
-    ``columns``. The band is flagged only when the surface goes on beyond it
-    (within ``jump`` of e's range): an object narrower than its band keeps its
-    columns, so nothing thin is lost.
+    left edge e is the first of a run of columns more than ``jump`` nearer than
+    one of the ``_RIM_LOOKBACK`` columns to their left (mixed columns may lie
+    between); its band is the ``spread`` x (disparity step) columns from e, at
+    most ``columns``. The band is flagged only when the surface goes on beyond
+    it (within ``jump`` of the foreground's range): an object narrower than
+    its band keeps its columns, so nothing thin is lost.
     """
     w = r.shape[0]
     out = np.zeros(w, dtype=bool)
@@ -385,7 +385,7 @@ def left_rim(
     left = np.full(w, -np.inf)
     for k in range(1, _RIM_LOOKBACK + 1):
         left[k:] = np.maximum(left[k:], rf[:-k])
-    first = cand = has & (left - rf > jump)
+    cand = has & (left - rf > jump)
     first = cand.copy()
     first[1:] &= ~cand[:-1]
     for e in np.flatnonzero(first):

@@ -230,7 +230,7 @@ class GridEvaluator:
         self.truth = true_occupancy(world, res, cfg.body.height)
         """True occupancy at the grid resolution (world frame)."""
         self.truth_thin_walls = true_occupancy(thin_walls(world), res, cfg.body.height)
-        """The same with walls and door leaves as thin as rendered."""
+        """The same with zero-thickness walls and door leaves."""
         self.seen = SeenRaster(self.truth)
         self.true_pose_mapper = OccupancyMapper(cfg.mapping.occupancy, self._head, localise=False)
         """The parallel grid built from the same radial maps at the true poses."""
@@ -287,11 +287,11 @@ class GridEvaluator:
         diagnostics: dict[str, Any] = {}
         if true_grid is not None:
             out.update(_keys(score_grid(true_grid, self.truth, seen), "_true_pose"))
-            rendered = {
+            thin = {
                 **_keys(score_grid(self._grid, self.truth_thin_walls, seen), ""),
                 **_keys(score_grid(true_grid, self.truth_thin_walls, seen), "_true_pose"),
             }
-            diagnostics["thin_walls"] = rendered
+            diagnostics["thin_walls"] = thin
             diagnostics["recall_by_view_m"] = recall_by_view(
                 true_grid, self.truth, self.seen.nearest
             )
