@@ -1400,10 +1400,21 @@ class WallMapper:
             if grow:
                 sig_all = self._point_sigma_n(every, nrm, ray_dir, sigma_r)
                 o_all = q @ nrm
+                t_all = q @ d
                 sig = self._point_sigma_n(pts, nrm, ray_dir, sigma_r)
                 w = 1.0 / sig**2
                 om = float(np.sum(w * o_all[pts]) / np.sum(w))
-                near = np.abs(o_all - om) <= 3.0 * sig_all + cfg.spine_gate
+                tm = float(np.sum(w * t_all[pts]) / np.sum(w))
+                # Around the group's own line where it has one: a wall meeting
+                # it at a corner lies within the axis-parallel band there, and
+                # its points would tilt the fit.
+                dt = t_all[pts] - tm
+                spread = float(np.sum(w * dt * dt))
+                if float(np.ptp(t_all[pts])) < cfg.min_fit_span or spread <= 0.0:
+                    near = np.abs(o_all - om) <= 3.0 * sig_all + cfg.spine_gate
+                else:
+                    slope = float(np.sum(w * dt * (o_all[pts] - om))) / spread
+                    near = np.abs(o_all - om - slope * (t_all - tm)) <= 3.0 * sig_all
                 pts = np.union1d(pts, every[near])
             t = q[pts] @ d
             if pts.shape[0] < 3 or float(np.ptp(t)) < cfg.min_fit_span:

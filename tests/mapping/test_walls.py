@@ -486,3 +486,43 @@ def test_heading_anchor_turns_a_rotated_model_back(head, cfg) -> None:
     left = math.degrees(mapper._direction - phi0)
     assert abs(left) < 0.15, left
     assert out.pose.distance_to(pose) < 0.03
+
+
+@pytest.mark.parametrize("back_wall", [True, False])
+def test_start_direction_is_not_tilted_by_the_wall_at_a_door_leafs_hinge(
+    head, cfg, back_wall: bool
+) -> None:
+    """The start view looks through an open doorway (at the room's back wall,
+    x = 4, or at nothing); the door's leaf (along x, two edges: its free end
+    and its hinge) is the only other wall-like ribbon. The wall across the
+    view (x = 1.24) carries texture edges beside the hinge, within a spine
+    gate of the leaf's line: they must not join its fit and tilt it. Two
+    edges alone fit no line: without the back wall the direction waits."""
+    back = np.column_stack([np.full(4, 4.0), [1.0, 0.3, -0.2, -0.9]])
+    near = np.array(
+        [
+            [1.24, 0.98],
+            [1.37, 0.50],  # the far jamb
+            [2.37, -0.51],  # the leaf's free end
+            [1.24, -0.50],  # the hinge
+            [1.24, -0.58],  # texture on the wall beside the hinge
+            [1.24, -0.64],
+            [1.24, -0.98],
+        ]
+    )
+    pts = np.concatenate([back, near]) if back_wall else near
+    ranked = pts[image_order(head, pts)]
+    leaf = {(2.37, -0.51), (1.24, -0.50)}
+    sim = np.array(
+        [
+            0.95 if (a[0] == 4.0 and b[0] == 4.0) or {tuple(a), tuple(b)} == leaf else 0.3
+            for a, b in zip(ranked[:-1], ranked[1:], strict=True)
+        ]
+    )
+    mapper = WallMapper(cfg, head)
+    out = feed(mapper, head, pts, SE2(), cfg.start_views + 1, ribbon_similarity=sim)
+    if back_wall:
+        assert out.main_direction is not None
+        assert abs(math.remainder(out.main_direction, math.pi / 2)) < math.radians(0.05)
+    else:
+        assert out.main_direction is None
