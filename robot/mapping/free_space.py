@@ -204,8 +204,20 @@ class ViewPolygon:
     chain: NDArray[np.float64]
     """(K, 2) the pulled matches and bulge points only, left to right, m."""
     closed: NDArray[np.bool_]
-    """(K-1,) the chain segment is solid evidence (a wall-like ribbon or a gap
-    too narrow for the robot); the others border unexplored space."""
+    """(K-1,) the chain segment lies on solid evidence (a wall-like ribbon or
+    a gap too narrow for the robot); the others border unexplored space."""
+    solid: NDArray[np.float64]
+    """(M, 2, 2) the solid evidence as segments (start, end), m: the closed
+    chain segments, and the chord between the two pulled matches of a
+    closed ribbon across a depth jump that is too narrow for the robot.
+
+    A wider depth jump is no evidence: its chain steps along the near range
+    (a bound of the free space, not a surface), and its chord, alike in both
+    images, is as often the plain background between a near edge and a far
+    one (a jamb and the free end of an open door's leaf seen square-on) as a
+    slanted wall. Marked solid, either would close the doorway and cut the
+    room's free space seen through it; a slanted wall is seen again from
+    elsewhere without the jump."""
 
 
 def view_polygon(
@@ -251,6 +263,7 @@ def view_polygon(
     convex = (occ[:-1] > 0) | (occ[1:] < 0)
     chain: list[NDArray[np.float64]] = [v[0:1]]
     shut: list[bool] = []
+    jumps: list[int] = []
     for k in range(n - 1):
         near, far = sorted((float(pulled_r[k]), float(pulled_r[k + 1])))
         if far > cfg.jump_ratio * near:
@@ -261,8 +274,13 @@ def view_polygon(
             else:
                 step = cam_l + unit[k] * near
             chain.append(step[None])
-            shut.append(bool(closed[k]))
-        elif convex[k]:
+            shut.append(False)
+            chain.append(v[k + 1 : k + 2])
+            shut.append(False)
+            if closed[k] and length[k] < pass_width:
+                jumps.append(k)
+            continue
+        if convex[k]:
             mid = 0.5 * (v[k] + v[k + 1])
             towards = cam_l - mid
             dist = float(np.linalg.norm(towards))
@@ -276,7 +294,12 @@ def view_polygon(
         shut.append(bool(closed[k]))
     pts = np.concatenate(chain)
     vertices = np.concatenate([cam_l[None], pts, cam_r[None]])
-    return ViewPolygon(vertices, pts, np.array(shut, dtype=bool))
+    shut_a = np.array(shut, dtype=bool)
+    segs = [np.stack([pts[:-1][shut_a], pts[1:][shut_a]], axis=1)]
+    if jumps:
+        j = np.array(jumps)
+        segs.append(np.stack([v[j], v[j + 1]], axis=1))
+    return ViewPolygon(vertices, pts, shut_a, np.concatenate(segs))
 
 
 # --------------------------------------------------------------------------- floor band
@@ -464,7 +487,8 @@ class FreeSpaceMapper:
         if view is not None:
             ref = self.head.reference.mount
             cam = pose.apply(np.array([[ref.x, ref.y]]))[0]
-            self._add_view(poly, pose.apply(view.chain), view.closed, cam, low_pts)
+            solid = pose.apply(view.solid.reshape(-1, 2)).reshape(-1, 2, 2)
+            self._add_view(poly, solid, cam, low_pts)
             self._carve(matches, pose)
         self._add_footprint(pose)
         self._polygon = poly
@@ -554,8 +578,7 @@ class FreeSpaceMapper:
     def _add_view(
         self,
         poly: NDArray[np.float64],
-        chain: NDArray[np.float64],
-        closed: NDArray[np.bool_],
+        solid: NDArray[np.float64],
         cam: NDArray[np.float64],
         low_pts: NDArray[np.float64],
     ) -> None:
@@ -574,7 +597,7 @@ class FreeSpaceMapper:
         seen = local.astype(bool)
         free = cv2.erode(local, self._margin_kernel, borderValue=0).astype(bool)
         window = self._cells[i0:i1, j0:j1]
-        shadow = self._shadows(window, seen, (i0, j0), cam, low_pts)
+        shadow = self._shadows(window, seen, (i0, j0), cam, low_pts, poly[1:-1])
         if shadow is not None:
             hidden, stale = shadow
             window[stale] &= ~FREE
@@ -583,11 +606,12 @@ class FreeSpaceMapper:
         window[seen] = (window[seen] | SEEN) & ~OBSTACLE
         window[free] |= FREE
         window[(window & LOW) > 0] &= ~FREE
-        # The view's closing segments are solid evidence.
-        cc = self._to_cells(chain)
-        fc = np.round(cc * (1 << _SHIFT)).astype(np.int32)
-        for k in np.flatnonzero(closed):
-            self._obstacle_line(fc[k], fc[k + 1])
+        # The view's solid segments are obstacle evidence.
+        if solid.shape[0]:
+            cc = self._to_cells(solid.reshape(-1, 2)).reshape(-1, 2, 2)
+            fc = np.round(cc * (1 << _SHIFT)).astype(np.int32)
+            for a, b in fc:
+                self._obstacle_line(a, b)
 
     def _shadows(
         self,
@@ -596,6 +620,7 @@ class FreeSpaceMapper:
         corner: tuple[int, int],
         cam: NDArray[np.float64],
         low_pts: NDArray[np.float64],
+        bounds: NDArray[np.float64],
     ) -> tuple[NDArray[np.bool_], NDArray[np.bool_]] | None:
         """What low obstacles hide of a view (window cells, bool).
 
@@ -605,7 +630,13 @@ class FreeSpaceMapper:
         cells) inside the view. ``stale``: merged free space up to
         ``low_shadow_depth`` behind a known low obstacle inside the view, which
         an earlier view that did not see the obstacle may have freed. None when
-        nothing is hidden."""
+        nothing is hidden.
+
+        A known LOW cell within ``low_radius`` (and a cell) of one of the
+        view's bounding matches (``bounds``, model frame) is the foot of what
+        the horizon band sees there, not an object it passes over: seen
+        through a doorway, a jamb's inflated foot would otherwise shadow a
+        sliver of the corridor behind it."""
         cfg = self.cfg
         res = cfg.resolution
         i0, j0 = corner
@@ -616,6 +647,10 @@ class FreeSpaceMapper:
             [self._origin[0] + (j0 + lj + 0.5) * res, self._origin[1] + (i0 + li + 0.5) * res],
             axis=-1,
         )
+        if known.shape[0] and bounds.shape[0]:
+            d = known[:, None, :] - bounds[None, :, :]
+            foot = np.min(np.hypot(d[..., 0], d[..., 1]), axis=1) <= cfg.low_radius + res
+            known = known[~foot]
         n_bins = _SHADOW_BINS
         width = 2.0 * math.pi / n_bins
 

@@ -85,6 +85,44 @@ def test_convex_object_bulges_towards_the_camera(head, cfg) -> None:
     assert float(round_.chain[1, 0]) < float(plain.chain[:, 0].min()) - 0.2
 
 
+def _open_door_view() -> np.ndarray:
+    """An open doorway 1.2 m ahead, seen square-on: the left jamb, the free end
+    of the leaf (hinged at the right jamb, opened away from the robot) 1.1 m
+    deeper, the hinge; robot frame, image order."""
+    return np.array([[1.2, 0.5], [2.3, -0.5], [1.2, -0.5]])
+
+
+def test_a_depth_jump_is_solid_only_when_too_narrow_for_the_robot(head, cfg) -> None:
+    m = make_matches(head, _open_door_view())
+    view = view_polygon(m, head, cfg, pass_width=0.8)
+    assert view is not None
+    # Both ribbons are depth jumps: the chain steps along the near range, and
+    # neither the steps nor the chords (alike in both images) are solid.
+    assert view.chain.shape[0] == 5 and not np.any(view.closed)
+    assert view.solid.shape == (0, 2, 2)
+    # Gaps narrower than the robot are solid along their chords.
+    narrow = view_polygon(m, head, cfg, pass_width=2.0)
+    assert narrow is not None and narrow.solid.shape == (2, 2, 2)
+    np.testing.assert_allclose(narrow.solid[:, 1], narrow.chain[[2, 4]])
+    # A wall across the view is solid along every chain segment.
+    wall = view_polygon(make_matches(head, wall_ahead(3.0)), head, cfg, pass_width=0.8)
+    assert wall is not None and wall.solid.shape == (wall.chain.shape[0] - 1, 2, 2)
+
+
+def test_an_open_doorway_is_not_closed_by_the_steps_of_its_depth_jumps(head, cfg) -> None:
+    mapper = FreeSpaceMapper(cfg, head, body_radius=0.325)
+    # First the room seen through the doorway from further back.
+    room = np.array([[1.4, 0.5], [4.0, 0.6], [4.0, -0.6], [1.4, -0.5]])
+    mapper.update(make_matches(head, room - [0.2, 0.0]), SE2(), 0.0)
+    out = mapper.update(make_matches(head, _open_door_view()), SE2(), 0.1)
+    # The doorway's middle, on the line of its jambs and beyond: no obstacle,
+    # and what the first view freed there stays free.
+    for x in (1.15, 1.25, 1.35, 1.6, 2.0):
+        j, i = np.floor((np.array([x, 0.0]) - np.array(out.origin)) / out.resolution).astype(int)
+        assert not out.obstacle[i, j], f"obstacle in the doorway at x={x}"
+        assert out.free[i, j], f"the doorway is not free at x={x}"
+
+
 def test_merging_erodes_old_space_and_keeps_the_footprint(head, cfg) -> None:
     cfg = dataclasses.replace(cfg, erosion_per_rad=0.05)
     mapper = FreeSpaceMapper(cfg, head, body_radius=0.325)
@@ -222,6 +260,27 @@ def test_a_known_low_obstacle_removes_earlier_free_space_behind_it(head, cfg) ->
     assert not _free_at(out, (2.0 + 0.8 * cfg.low_shadow_depth, 0.0))
     assert _free_at(out, (1.5, 0.0))
     assert _free_at(out, (4.5, 1.0))
+
+
+def test_a_jambs_known_foot_casts_no_shadow_past_the_jamb(head, cfg) -> None:
+    """A doorway's jamb 2 m ahead, its foot a known low obstacle (inflated by
+    low_radius). A view past the jamb (the far wall just beside it) bounds the
+    free space at the jamb: the foot is the jamb's, not something the horizon
+    passes over, and the floor beyond it (freed earlier) stays free."""
+    cfg = dataclasses.replace(cfg, max_range=8.0)
+    mapper = FreeSpaceMapper(cfg, head, body_radius=0.325)
+    mapper.update(make_matches(head, wall_ahead(6.0)), SE2(), 0.0)
+    jamb = np.array([[2.0, 0.45]])
+    far = np.array([[6.0, 1.6], [6.0, 1.17], [6.0, 0.4], [6.0, -1.6]])
+    out = None
+    for k in range(cfg.low_min_views):
+        pose = SE2(-1.5 * cfg.low_view_spacing * k, 0.0, 0.0)
+        # Views whose horizon band missed the jamb: its foot became known.
+        view = make_matches(head, wall_ahead(6.0 - pose.x))
+        out = mapper.update(view, pose, 0.1 * (k + 1), (jamb - pose.translation, np.zeros(0, bool)))
+    assert out is not None and np.any(out.low)
+    out = mapper.update(make_matches(head, np.concatenate([jamb, far])), SE2(), 1.0)
+    assert _free_at(out, (2.3, 0.42)) and _free_at(out, (2.5, 0.42))
 
 
 @pytest.mark.parametrize("world_name", ["hallway", "office"])
