@@ -360,6 +360,7 @@ planning:
     doorway_jamb_zone: 0.15   # m: the inflated marks of what stands at a jamb give way to the passage
     door_view_distance: 1.2   # m: a doorway with an unseen far side is looked at square-on from here
     door_view_probe: 0.5      # m: the patch beyond it that tells
+    passable_track: true      # where the robot's centre has been stays passable (its way back out of a room)
 
 headless:
   duration: 60.0

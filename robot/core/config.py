@@ -933,6 +933,9 @@ class ExploreConfig:
     """Within this of a doorway passage's sides, the free space's solid marks
     are the inflated ones of what stands at the jambs (their feet, an open
     door's leaf) and give way to the passage, m."""
+    passable_track: bool
+    """Where the robot's centre has been stays passable for it (unless a
+    bump or an obstacle grid blocks it): its way back out of a room."""
 
 
 @dataclass(frozen=True)

@@ -17,7 +17,11 @@ Each plan (:meth:`ExplorePlanner.update` in mode ``plan``):
    radius plus ``margin``. A doorway passage spans the door between its
    jambs, where the free space's own margins around the jambs would
    otherwise close a 90 cm doorway to a 65 cm robot (see
-   :meth:`ExplorePlanner._passages`).
+   :meth:`ExplorePlanner._passages`). Where the robot's centre has been
+   (its track, ``passable_track``) counts as clear enough for its centre
+   unless a bump or an obstacle grid blocks it: marks a later view puts
+   there (a jamb's inflated foot or an open door's leaf seen from inside
+   the room) would otherwise shut it into the room it came into.
 2. Frontiers: cells seen free next to cells neither seen nor solid (the edge
    of what the views covered: the ends of the field of view, gaps between
    ribbons that look different in both images, open doorways). A cluster's
@@ -179,6 +183,9 @@ class _State:
     """Look points whose path was too tight from where the robot was (point, where)."""
     rounds: int = 0
     """Times the given-up targets were tried again."""
+    track: list[NDArray[np.float64]] = field(default_factory=list)
+    """Where the robot's centre has been (model frame), one point per cell of
+    travel: it fitted there, so it stays passable (the way back out)."""
     """Moves towards the current goal stopped by the free-space check."""
 
 
@@ -256,6 +263,7 @@ class ExplorePlanner:
         if pose is None or free is None:
             return self._step(VelocityCommand.stop(), "waiting for the first free space")
         self._track_rotation(pose)
+        self._record_track(pose, free.resolution)
         if bumped and not st.bumped and st.mode != "done":
             self._on_bump(pose)
         st.bumped = bumped
@@ -300,6 +308,14 @@ class ExplorePlanner:
             st.rotated += d
             st.idle_rotation += d
         st.last_theta = pose.theta
+
+    def _record_track(self, pose: SE2, spacing: float) -> None:
+        st = self._state
+        if not self.cfg.passable_track:
+            return
+        here = pose.translation
+        if not st.track or float(np.linalg.norm(here - st.track[-1])) >= spacing:
+            st.track.append(here.copy())
 
     def _start_scan(self, angle: float, status: str) -> None:
         st = self._state
@@ -604,9 +620,9 @@ class ExplorePlanner:
         self._window = (origin, res)
         if j1 <= j0 or i1 <= i0:
             return np.zeros((1, 1), np.float32)
-        return raster.clearance(self._usable(free, obstacles, i0, i1, j0, j1), res)
+        return self._clearance(free, obstacles, i0, i1, j0, j1)
 
-    def _usable(
+    def _clearance(
         self,
         free: FreeSpace,
         obstacles: Sequence[OccupiedCells],
@@ -614,12 +630,47 @@ class ExplorePlanner:
         i1: int,
         j0: int,
         j1: int,
+    ) -> NDArray[np.float32]:
+        """Clearance (m) over the window [i0:i1, j0:j1] of ``free``'s raster.
+
+        The robot's centre may be near the merged free space and the doorway
+        passages, less what the obstacle grids and the bumps block. Its own
+        track counts as clear enough for its centre: it has been there. Marks
+        a later view puts on it (a jamb's inflated foot, a ribbon across a
+        doorway seen from inside the room) would otherwise shut it in.
+        """
+        blocked = self._blocked(free, obstacles, i0, i1, j0, j1)
+        usable = (free.free[i0:i1, j0:j1] | self._passages(free, i0, i1, j0, j1)) & ~blocked
+        clear = raster.clearance(usable, free.resolution)
+        track = self._track_cells(free, i0, i1, j0, j1) & ~blocked
+        if np.any(track):
+            clear[track] = np.maximum(clear[track], np.float32(self.radius + self.cfg.margin))
+        return clear
+
+    def _track_cells(
+        self, free: FreeSpace, i0: int, i1: int, j0: int, j1: int
     ) -> NDArray[np.bool_]:
-        """Cells of the window [i0:i1, j0:j1] the robot's centre may be near:
-        the merged free space and the doorway passages, less what the obstacle
-        grids and the bumps block."""
-        usable = free.free[i0:i1, j0:j1] | self._passages(free, i0, i1, j0, j1)
-        return usable & ~self._blocked(free, obstacles, i0, i1, j0, j1)
+        """Cells of the window [i0:i1, j0:j1] the robot's track crosses (its
+        steps drawn as lines a cell either side, the pose's own error; a jump
+        of the pose by a correction is no step)."""
+        out = np.zeros((i1 - i0, j1 - j0), np.uint8)
+        track = self._state.track
+        if not track or not out.size:
+            return out.astype(bool)
+        res = free.resolution
+        pts = np.asarray(track)
+        ox = free.origin[0] + j0 * res
+        oy = free.origin[1] + i0 * res
+        fixed = np.round(((pts - [ox, oy]) / res - 0.5) * 16).astype(np.int32)
+        if pts.shape[0] == 1:
+            c = fixed[0]
+            cv2.circle(out, (int(c[0]), int(c[1])), 16, 1, -1, cv2.LINE_8, 4)
+            return out.astype(bool)
+        step = np.linalg.norm(np.diff(pts, axis=0), axis=1)
+        for k in np.flatnonzero(step <= 4.0 * res):
+            a, b = fixed[k], fixed[k + 1]
+            cv2.line(out, (int(a[0]), int(a[1])), (int(b[0]), int(b[1])), 1, 3, cv2.LINE_8, 4)
+        return out.astype(bool)
 
     def _passages(self, free: FreeSpace, i0: int, i1: int, j0: int, j1: int) -> NDArray[np.bool_]:
         """Doorway passages in the window [i0:i1, j0:j1] of ``free``'s raster.
@@ -709,8 +760,7 @@ class ExplorePlanner:
         k = max(1, int(round(cfg.plan_resolution / res)))
         pres = k * res
         h, w = free.shape
-        usable = self._usable(free, obstacles, 0, h, 0, w)
-        clear = raster.clearance(usable, res)
+        clear = self._clearance(free, obstacles, 0, h, 0, w)
         need = self.radius + cfg.margin
         ok_p = raster.pool(clear >= need, k, "max")
         clear_p = raster.pool(clear, k, "max").astype(np.float64)

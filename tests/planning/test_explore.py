@@ -451,3 +451,46 @@ def test_looks_square_on_into_a_doorway_whose_room_is_unseen(config: Config) -> 
             break
     else:
         pytest.fail(f"never looked square-on into the doorway: {drive.pose} ({out.status})")
+
+
+def room_behind_the_doorway() -> FreeSpace:
+    """:func:`doorway_scene` with the room seen whole (walled all round) and the
+    corridor's east end still unexplored: the only frontier lies out of the
+    room, through the doorway's 0.65 m neck."""
+    fs = doorway_scene()
+    cells = fs.cells.copy()
+    ring = np.zeros(cells.shape, dtype=bool)
+    ring[61:121, 127] = ring[61:121, 170] = ring[120, 127:171] = True
+    cells[ring] = (cells[ring] | LOW) & ~FREE
+    cells[:, 198] &= ~LOW  # the corridor goes on east, unseen beyond x = 9.5
+    cells[20:60, 190:] = 0
+    return dataclasses.replace(fs, cells=cells)
+
+
+@pytest.mark.parametrize("passable", [True, False])
+def test_its_own_track_is_its_way_back_out(config: Config, passable: bool) -> None:
+    """The robot came into the room through the doorway (the wall model lost
+    the door since): where its centre has been stays passable, so it leaves
+    for the frontier outside; without that it is shut in."""
+    cfg = dataclasses.replace(
+        config.planning.explore, initial_scan_deg=0.0, passable_track=passable
+    )
+    planner = ExplorePlanner(cfg, config.limits, RADIUS, np.random.default_rng(0))
+    fs = room_behind_the_doorway()
+    t = 0.0
+    for y in np.arange(2.0, 5.0, 0.02):  # the way in, along the doorway's middle
+        t += 0.05
+        planner.update(t, SE2(7.45, float(y), math.pi / 2), dataclasses.replace(fs, t=t))
+    drive = Drive(planner, SE2(7.45, 5.0, math.pi / 2), fs, t=t)
+    jambs = np.array([[x, y] for x in (7.0, 7.9) for y in (3.0, 3.1)])
+    lowest = drive.pose.y
+    statuses = set()
+    for _ in range(3000):
+        out = drive.step()
+        statuses.add(out.status)
+        lowest = min(lowest, drive.pose.y)
+        gap = np.linalg.norm(jambs - drive.pose.translation, axis=1).min()
+        assert gap >= RADIUS, f"{gap:.3f} m from a jamb at {drive.pose}"
+        if lowest < 2.5:
+            break
+    assert (lowest < 2.5) == passable, f"lowest y {lowest:.2f}, {sorted(statuses)}"
