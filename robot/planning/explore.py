@@ -655,17 +655,14 @@ class ExplorePlanner:
         of the pose by a correction is no step)."""
         out = np.zeros((i1 - i0, j1 - j0), np.uint8)
         track = self._state.track
-        if not track or not out.size:
+        if len(track) < 2 or not out.size:
+            # No step yet (turning on the spot): no way back to keep.
             return out.astype(bool)
         res = free.resolution
         pts = np.asarray(track)
         ox = free.origin[0] + j0 * res
         oy = free.origin[1] + i0 * res
         fixed = np.round(((pts - [ox, oy]) / res - 0.5) * 16).astype(np.int32)
-        if pts.shape[0] == 1:
-            c = fixed[0]
-            cv2.circle(out, (int(c[0]), int(c[1])), 16, 1, -1, cv2.LINE_8, 4)
-            return out.astype(bool)
         step = np.linalg.norm(np.diff(pts, axis=0), axis=1)
         for k in np.flatnonzero(step <= 4.0 * res):
             a, b = fixed[k], fixed[k + 1]
