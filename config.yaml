@@ -360,7 +360,8 @@ planning:
     doorway_jamb_zone: 0.15   # m: the inflated marks of what stands at a jamb give way to the passage
     door_view_distance: 1.2   # m: a doorway with an unseen far side is looked at square-on from here
     door_view_probe: 0.5      # m: the patch beyond it that tells
-    passable_track: true      # where the robot's centre has been stays passable (its way back out of a room)
+    passable_track: false     # true: where the robot's centre has been stays passable (its way out of a room); off: led a lost robot into walls (willow)
+    track_memory: 15.0        # m: ... for the last 15 m of travel (older points are off by the drift since)
 
 headless:
   duration: 60.0

@@ -936,6 +936,9 @@ class ExploreConfig:
     passable_track: bool
     """Where the robot's centre has been stays passable for it (unless a
     bump or an obstacle grid blocks it): its way back out of a room."""
+    track_memory: float = spec(gt=0.0, le=1000.0)
+    """The track kept passable is the last this much of travel, m: older
+    points are off by the pose's drift since (a way back through a wall)."""
 
 
 @dataclass(frozen=True)

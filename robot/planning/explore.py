@@ -186,6 +186,8 @@ class _State:
     track: list[NDArray[np.float64]] = field(default_factory=list)
     """Where the robot's centre has been (model frame), one point per cell of
     travel: it fitted there, so it stays passable (the way back out)."""
+    track_at: list[float] = field(default_factory=list)
+    """Distance travelled when each track point was recorded, m."""
     """Moves towards the current goal stopped by the free-space check."""
 
 
@@ -314,8 +316,19 @@ class ExplorePlanner:
         if not self.cfg.passable_track:
             return
         here = pose.translation
-        if not st.track or float(np.linalg.norm(here - st.track[-1])) >= spacing:
+        if not st.track:
             st.track.append(here.copy())
+            st.track_at.append(0.0)
+            return
+        step = float(np.linalg.norm(here - st.track[-1]))
+        if step >= spacing:
+            st.track.append(here.copy())
+            st.track_at.append(st.track_at[-1] + step)
+            # Older points lie farther off by the pose's drift: forget them.
+            keep = st.track_at[-1] - self.cfg.track_memory
+            while st.track_at[0] < keep:
+                st.track.pop(0)
+                st.track_at.pop(0)
 
     def _start_scan(self, angle: float, status: str) -> None:
         st = self._state

@@ -467,13 +467,21 @@ def room_behind_the_doorway() -> FreeSpace:
     return dataclasses.replace(fs, cells=cells)
 
 
-@pytest.mark.parametrize("passable", [True, False])
-def test_its_own_track_is_its_way_back_out(config: Config, passable: bool) -> None:
+@pytest.mark.parametrize(
+    ("passable", "memory", "leaves"), [(True, 15.0, True), (False, 15.0, False), (True, 1.0, False)]
+)
+def test_its_own_track_is_its_way_back_out(
+    config: Config, passable: bool, memory: float, leaves: bool
+) -> None:
     """The robot came into the room through the doorway (the wall model lost
     the door since): where its centre has been stays passable, so it leaves
-    for the frontier outside; without that it is shut in."""
+    for the frontier outside; without that it is shut in, and so it is when
+    the doorway lies farther back on its track than track_memory."""
     cfg = dataclasses.replace(
-        config.planning.explore, initial_scan_deg=0.0, passable_track=passable
+        config.planning.explore,
+        initial_scan_deg=0.0,
+        passable_track=passable,
+        track_memory=memory,
     )
     planner = ExplorePlanner(cfg, config.limits, RADIUS, np.random.default_rng(0))
     fs = room_behind_the_doorway()
@@ -493,4 +501,4 @@ def test_its_own_track_is_its_way_back_out(config: Config, passable: bool) -> No
         assert gap >= RADIUS, f"{gap:.3f} m from a jamb at {drive.pose}"
         if lowest < 2.5:
             break
-    assert (lowest < 2.5) == passable, f"lowest y {lowest:.2f}, {sorted(statuses)}"
+    assert (lowest < 2.5) == leaves, f"lowest y {lowest:.2f}, {sorted(statuses)}"
