@@ -179,6 +179,7 @@ class _State:
     status: str = ""
     bumped: bool = False
     blocked: int = 0
+    """Moves towards the current goal stopped by the free-space check."""
     skipped: list[tuple[NDArray[np.float64], NDArray[np.float64]]] = field(default_factory=list)
     """Look points whose path was too tight from where the robot was (point, where)."""
     rounds: int = 0
@@ -188,7 +189,6 @@ class _State:
     travel: it fitted there, so it stays passable (the way back out)."""
     track_at: list[float] = field(default_factory=list)
     """Distance travelled when each track point was recorded, m."""
-    """Moves towards the current goal stopped by the free-space check."""
 
 
 class ExplorePlanner:
