@@ -266,7 +266,8 @@ def view_polygon(
     jumps: list[int] = []
     for k in range(n - 1):
         near, far = sorted((float(pulled_r[k]), float(pulled_r[k + 1])))
-        if far > cfg.jump_ratio * near:
+        jump = far > cfg.jump_ratio * near
+        if jump:
             # A depth jump: the chord may cut a corner whose edge was not
             # matched; keep to the nearer range up to the farther match's ray.
             if pulled_r[k] < pulled_r[k + 1]:
@@ -275,12 +276,9 @@ def view_polygon(
                 step = cam_l + unit[k] * near
             chain.append(step[None])
             shut.append(False)
-            chain.append(v[k + 1 : k + 2])
-            shut.append(False)
             if closed[k] and length[k] < pass_width:
                 jumps.append(k)
-            continue
-        if convex[k]:
+        elif convex[k]:
             mid = 0.5 * (v[k] + v[k + 1])
             towards = cam_l - mid
             dist = float(np.linalg.norm(towards))
@@ -291,7 +289,7 @@ def view_polygon(
             chain.append(bulge[None])
             shut.append(bool(closed[k]))
         chain.append(v[k + 1 : k + 2])
-        shut.append(bool(closed[k]))
+        shut.append(bool(closed[k]) and not jump)
     pts = np.concatenate(chain)
     vertices = np.concatenate([cam_l[None], pts, cam_r[None]])
     shut_a = np.array(shut, dtype=bool)
