@@ -677,9 +677,10 @@ class ExplorePlanner:
         oy = free.origin[1] + i0 * res
         fixed = np.round(((pts - [ox, oy]) / res - 0.5) * 16).astype(np.int32)
         step = np.linalg.norm(np.diff(pts, axis=0), axis=1)
-        for k in np.flatnonzero(step <= 4.0 * res):
-            a, b = fixed[k], fixed[k + 1]
-            cv2.line(out, (int(a[0]), int(a[1])), (int(b[0]), int(b[1])), 1, 3, cv2.LINE_8, 4)
+        runs = np.split(fixed, np.flatnonzero(step > 4.0 * res) + 1)
+        lines = [r.reshape(-1, 1, 2) for r in runs if r.shape[0] >= 2]
+        if lines:
+            cv2.polylines(out, lines, False, 1, 3, cv2.LINE_8, 4)
         return out.astype(bool)
 
     def _passages(self, free: FreeSpace, i0: int, i1: int, j0: int, j1: int) -> NDArray[np.bool_]:
