@@ -5,7 +5,8 @@ pipeline only: ``perception.dense_stereo.enabled`` false) on each world and
 seed for the world's duration and prints one row per run: coverage, the time
 to 80 % coverage, false free space, collisions, distance, edge-match
 precision, matches per frame, spine error, door precision and recall, the
-real-time factor, and whether the task ended (nothing new reachable). Then
+real-time factor, the wall model's pose error (median and largest over the
+run, cm), and whether the task ended (nothing new reachable). Then
 a per-stage timing table over all runs (``Pipeline.timings_ms``) and the
 quality bars of issue 3 with PASS/FAIL.
 
@@ -71,6 +72,8 @@ COLUMNS = (
     ("spine_cm", 8, "{:>8}"),
     ("door_p", 6, "{:>6}"),
     ("door_r", 6, "{:>6}"),
+    ("pose_cm", 7, "{:>7}"),
+    ("max_cm", 6, "{:>6}"),
     ("done", 5, "{:>5}"),
 )
 """Columns of the run table: key, width, format."""
@@ -136,6 +139,10 @@ def _cell(value: Any, width: int, spec: str) -> str:
         return f"{value!s:>{width}}"
 
 
+def _cm(metres: float | None) -> str:
+    return "-" if metres is None else f"{100.0 * metres:.1f}"
+
+
 def _row(wr: WorldRun, seed: int, r: dict[str, Any], done: bool) -> dict[str, Any]:
     return {
         "world": wr.name,
@@ -156,6 +163,8 @@ def _row(wr: WorldRun, seed: int, r: dict[str, Any], done: bool) -> dict[str, An
         else f"{r['spine_error_cm_median']:.1f}",
         "door_p": "-" if r.get("door_precision") is None else f"{r['door_precision']:.2f}",
         "door_r": "-" if r.get("door_recall") is None else f"{r['door_recall']:.2f}",
+        "pose_cm": _cm(r.get("model_pose_error_m_median")),
+        "max_cm": _cm(r.get("model_pose_error_m_max")),
         "done": "yes" if done else "no",
     }
 

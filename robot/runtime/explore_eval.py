@@ -33,7 +33,9 @@
   view, within ``DOOR_VIEW_RANGE_M`` and not hidden (the true depth at each
   jamb's column is the jamb's own).
 - ``model_pose_error_m``: distance between the wall model's pose and the true
-  pose at the end (``odometry_drift_m`` is the raw odometry's).
+  pose at the end (``odometry_drift_m`` is the raw odometry's);
+  ``model_pose_error_m_median`` and ``_max`` over the sampled sensor sets,
+  and ``model_heading_error_deg_max``.
 """
 
 from __future__ import annotations
@@ -96,6 +98,8 @@ class ExploreEvaluator:
         self._checked = 0
         self._correct = 0
         self._curve: list[tuple[float, float]] = []
+        self._pose_err: list[tuple[float, float]] = []
+        """(position error m, heading error deg) of the wall model at the samples."""
         self._t80: float | None = None
         self._last: Snapshot | None = None
 
@@ -118,6 +122,9 @@ class ExploreEvaluator:
             self._correct += int(np.count_nonzero(ok))
         if self._cameras is not None and snapshot.truth_pose is not None:
             self._look_for_doors(snapshot.truth_pose)
+        walls = snapshot.layers.get("walls")
+        if isinstance(walls, WallModel) and snapshot.truth_pose is not None:
+            self._pose_err.append(_pose_error(walls.pose, snapshot.truth_pose))
         free = snapshot.layers.get("free_space")
         if isinstance(free, FreeSpace):
             cov = self._coverage(free)
@@ -179,13 +186,14 @@ class ExploreEvaluator:
         if isinstance(walls, WallModel):
             out.update(self._wall_metrics(walls))
             if s.truth_pose is not None:
-                out["model_pose_error_m"] = round(walls.pose.distance_to(s.truth_pose), 4)
-                out["model_heading_error_deg"] = round(
-                    math.degrees(
-                        abs(math.remainder(walls.pose.theta - s.truth_pose.theta, 2 * math.pi))
-                    ),
-                    3,
-                )
+                pos, head = _pose_error(walls.pose, s.truth_pose)
+                out["model_pose_error_m"] = round(pos, 4)
+                out["model_heading_error_deg"] = round(head, 3)
+            if self._pose_err:
+                err = np.array(self._pose_err)
+                out["model_pose_error_m_median"] = round(float(np.median(err[:, 0])), 4)
+                out["model_pose_error_m_max"] = round(float(err[:, 0].max()), 4)
+                out["model_heading_error_deg_max"] = round(float(err[:, 1].max()), 3)
         return out
 
     def _wall_metrics(self, walls: WallModel) -> dict[str, Any]:
@@ -213,6 +221,12 @@ class ExploreEvaluator:
             out["door_precision"] = None
             out["door_recall"] = None
         return out
+
+
+def _pose_error(pose: SE2, truth_pose: SE2) -> tuple[float, float]:
+    """Position error (m) and absolute heading error (degrees) of ``pose``."""
+    head = abs(math.remainder(pose.theta - truth_pose.theta, 2 * math.pi))
+    return pose.distance_to(truth_pose), math.degrees(head)
 
 
 def correct_matches(

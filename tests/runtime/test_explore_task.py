@@ -72,6 +72,10 @@ def test_short_exploration_moves_without_collision_and_coverage_grows() -> None:
     assert r["matches_per_frame"] > 5
     assert r["free_space_false_m2"] < 1.0
     assert r["model_pose_error_m"] < 0.2
+    # Over the run: the median no larger than the largest, the end among them.
+    assert 0.0 <= r["model_pose_error_m_median"] <= r["model_pose_error_m_max"] < 0.2
+    assert r["model_pose_error_m"] <= r["model_pose_error_m_max"] + 0.05
+    assert 0.0 <= r["model_heading_error_deg_max"] < 5.0
 
 
 def test_same_seed_same_report() -> None:
