@@ -237,6 +237,22 @@ mapping:
     anchor_min_pairs: 1
     anchor_heading_sigma_deg: 1.5  # sim: up to 2.5 deg while turning in place
     anchor_spacing: 0.2       # m of travel between measurements
+    landmarks:                # vertical edges seen again correct the whole pose
+      enabled: false          # off: office seed 2 (lost from its first scan) collided with it on; see README
+      max_range: 3.0          # m from the camera (sim: farther edges come out 2-3 cm near)
+      max_sigma: 0.08         # m along the ray
+      bearing_sigma_px: 0.25  # px across the ray (edges: about 1/8 px)
+      bearing_floor: 0.003    # m across the ray
+      systematic_sigma: 0.01  # m that repeats in every view
+      gate: 3.0               # sigmas
+      grey_tolerance: 40.0    # grey levels, both sides
+      search_radius: 0.5      # m
+      min_observations: 3
+      min_pairs: 3
+      min_travel: 3.0         # m driven since first seen ... (the wheels know a short way better)
+      min_turn: 2.0           # ... or rad turned: the landmarks are for coming back
+      prune_after: 5.0        # s unseen
+      max_landmarks: 20000
   free_space:
     resolution: 0.05          # m per cell
     depth_sigmas: 2.0         # matches pulled this many depth sigmas nearer

@@ -104,6 +104,8 @@ FREE_SPACE_Z = 0.006
 VIEW_POLYGON_Z = 0.04
 PLAN_Z = 0.06
 MATCH_POINT_SIZE = 0.07
+LANDMARK_POINT_SIZE = 0.05
+LANDMARK_RGB: RGB = (255, 200, 0)
 RADIAL_POINT_SIZE = 0.05
 FRONTIER_POINT_SIZE = 0.12
 COMMAND_HORIZON = 2.0
@@ -382,6 +384,28 @@ class SpinesLayer(StageLayer):
         ends = np.asarray(output.spine_endpoints(), dtype=np.float64).reshape(-1, 2, 2)
         ends = ends[np.all(np.isfinite(ends), axis=(1, 2))]
         self.lines.set(segments_3d(extend_segments(ends, SPINE_EXTEND), SPINE_Z))
+
+
+class LandmarksLayer(StageLayer):
+    """The wall model's edge landmarks: vertical edges seen in several views,
+    which correct the pose when seen again (points at the cameras' height,
+    model frame)."""
+
+    name = "edge_landmarks"
+    label = "Edge landmarks (points)"
+    stage = "walls"
+
+    def __init__(self, height: float) -> None:
+        super().__init__()
+        self._z = height
+
+    def create_content(self, scene: viser.SceneApi, root: str) -> None:
+        self.points = Points(scene, f"{root}/points", LANDMARK_RGB, LANDMARK_POINT_SIZE)
+
+    def draw(self, output: Any, snap: Snapshot, frame: DisplayFrame) -> None:
+        place(self.content, frame.world_from_odom)
+        p = np.asarray(output.landmarks, dtype=np.float64).reshape(-1, 2)
+        self.points.set(np.column_stack([p, np.full(p.shape[0], self._z)]))
 
 
 class WallsLayer(StageLayer):
@@ -678,7 +702,7 @@ def stage_layers(config: Config, rig: Rig, stages: Sequence[str]) -> list[Layer]
     if "free_space" in have:
         layers += [FreeSpaceLayer(map_period), ViewPolygonLayer()]
     if "walls" in have:
-        layers += [SpinesLayer(), WallsLayer()]
+        layers += [SpinesLayer(), WallsLayer(), LandmarksLayer(rig.stereo.reference.mount.z)]
     if "matches" in have:
         layers.append(MatchesLayer(k.width))
     if "radial" in have:

@@ -452,6 +452,46 @@ class PerceptionConfig:
 
 
 @dataclass(frozen=True)
+class EdgeLandmarkConfig:
+    """Vertical edges as point landmarks of the wall model's pose filter
+    (robot.mapping.edge_landmarks)."""
+
+    enabled: bool
+    """Correct the pose with edges seen before (off: spines and compass only)."""
+    max_range: float = spec(gt=0.0, le=20.0)
+    """Edges farther from the camera than this are no landmarks, m."""
+    max_sigma: float = spec(gt=0.0, le=1.0)
+    """Edges more uncertain along their ray than this are no landmarks, m (1 sigma)."""
+    bearing_sigma_px: float = spec(gt=0.0, le=5.0)
+    """An edge's error across its ray: this many pixels at its range, pixels (1 sigma) ..."""
+    bearing_floor: float = spec(gt=0.0, le=0.5)
+    """... and at least this, m (1 sigma); along the ray the depth sigma, at
+    least ``mapping.walls.point_sigma_floor``."""
+    systematic_sigma: float = spec(ge=0.0, le=0.5)
+    """An edge's own error that repeats in every view (no number of views
+    averages it away), m (1 sigma)."""
+    gate: float = spec(gt=0.0, le=10.0)
+    """Mahalanobis distance within which an edge is the landmark, sigmas."""
+    grey_tolerance: float = spec(ge=0.0, le=510.0)
+    """Grey levels of edge and landmark differ by at most this (both sides summed)."""
+    search_radius: float = spec(gt=0.0, le=5.0)
+    """Landmarks farther than this from every edge of the view are not compared, m."""
+    min_observations: int = spec(ge=1)
+    """Views that must see a landmark before it corrects the pose (count)."""
+    min_pairs: int = spec(ge=1)
+    """Pairs a view needs for a pose update (count)."""
+    min_travel: float = spec(ge=0.0)
+    """A landmark corrects the pose once the robot has driven this far since it
+    first saw it ... (over a short way the odometry knows the motion better), m ..."""
+    min_turn: float = spec(ge=0.0)
+    """... or turned this much, rad."""
+    prune_after: float = spec(gt=0.0)
+    """Unconfirmed landmarks unseen this long are dropped, s."""
+    max_landmarks: int = spec(ge=1)
+    """Landmarks kept (the most observed stay), count."""
+
+
+@dataclass(frozen=True)
 class WallModelConfig:
     """Wall spines, walls and doors from edge matches (Mobi)."""
 
@@ -596,6 +636,8 @@ class WallModelConfig:
     anchor_spacing: float = spec(gt=0.0, le=10.0)
     """... taking one measurement per this much travel (a standing robot repeats
     its errors), m."""
+    landmarks: EdgeLandmarkConfig
+    """Edges seen before as point landmarks of the pose filter."""
 
 
 @dataclass(frozen=True)

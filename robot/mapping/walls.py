@@ -21,7 +21,10 @@ Per stereo pair (:meth:`WallMapper.update`):
    last); the matches that lie on known spines correct it (a point on a
    spine measures the robot's distance from it and, with its range, the
    heading); on walls not yet in the model, the deviation of the view's
-   fitted wall lines from the main direction corrects the heading. The model
+   fitted wall lines from the main direction corrects the heading; edges
+   seen again after a loop or a turn on the spot (point landmarks,
+   :mod:`robot.mapping.edge_landmarks`) correct the whole pose, along a
+   corridor too, where the spines only fix the distance from the walls. The model
    frame is the odometry frame with this correction: it equals the odometry
    (and simulator world) frame at the start, and the robot's pose in it is
    ``correction @ odom``. With ``heading_correction`` off the two frames
@@ -80,6 +83,7 @@ from robot.core.camera import TrinocularHead
 from robot.core.config import WallModelConfig
 from robot.core.errors import check_stage_input, check_stage_time
 from robot.core.geometry import SE2, wrap_angle
+from robot.mapping.edge_landmarks import EdgeLandmarks, EdgeObservations, point_covariance
 from robot.perception.edge_stereo import EdgeMatches
 
 KINDS = ("wall", "closed_door", "open_door", "door", "other")
@@ -141,6 +145,10 @@ class WallModel:
     """Views that saw each segment (K,) (wall segments: the most-voted bin's count)."""
     view_walls: NDArray[np.float64]
     """Tentative walls of the last view (M, 2, 2): end points, model frame, m."""
+    landmark_pairs: int = 0
+    """Edges of the last view that corrected the pose as landmarks (count)."""
+    landmarks: NDArray[np.float64] = field(default_factory=lambda: np.zeros((0, 2)))
+    """Confirmed edge landmarks (L, 2), model frame, m."""
 
     @property
     def n_spines(self) -> int:
@@ -622,6 +630,8 @@ class WallMapper:
         self.head = head
         m = head.reference.mount
         self._cam = np.array([m.x, m.y])
+        self._fx = head.intrinsics.fx
+        self._landmarks = EdgeLandmarks(cfg.landmarks)
         self._period = 0.5 * math.pi if cfg.orthogonal else math.pi
         self._tol = math.radians(cfg.direction_tolerance_deg)
         self.reset()
@@ -655,6 +665,11 @@ class WallMapper:
         self._view_walls = np.zeros((0, 2, 2))
         self._frames = 0
         self._localised = 0
+        self._landmark_pairs = 0
+        self._landmarks.reset()
+        # Odometer: distance driven (m) and angle turned (rad) since the start.
+        self._travel = 0.0
+        self._turned = 0.0
         self._prev: EdgeMatches | None = None
         self._image: NDArray[np.uint8] | None = None
 
@@ -708,6 +723,8 @@ class WallMapper:
         step = self._odom.between(odom)
         self._odom = odom
         dist = math.hypot(step.x, step.y)
+        self._travel += dist
+        self._turned += abs(step.theta)
         var_h = (math.radians(cfg.heading_noise_deg) ** 2) * dist + (
             math.radians(cfg.heading_rot_noise_deg) ** 2
         ) * abs(step.theta)
@@ -783,14 +800,21 @@ class WallMapper:
         return med, sd * sd
 
     def _apply_update(
-        self, h: NDArray[np.float64], r: NDArray[np.float64], residual_fn: object
+        self,
+        h: NDArray[np.float64],
+        r: NDArray[np.float64],
+        residual_fn: object,
+        cap_heading: bool = True,
     ) -> int:
         """Robust iterated update with scalar measurements.
 
         ``h`` (M, 3) Jacobians, ``r`` (M,) variances and ``residual_fn(x)``
         the residuals (M,) at a pose ``x`` = (x, y, theta). Tukey weights on
         the residuals normalised by their predicted spread reject points that
-        do not belong. Returns the number of measurements that kept weight.
+        do not belong. With ``cap_heading`` the view's heading information is
+        capped by scaling all of it (points on lines measure the heading and
+        the offset together); without, the caller bounds the result. Returns
+        the number of measurements that kept weight.
         """
         assert self._pose is not None
         x0 = np.array(self._pose.as_tuple())
@@ -815,7 +839,7 @@ class WallMapper:
             meas = hw.T @ h
             # One view's errors are not independent (edges share the image,
             # spines their history): cap its heading information.
-            if meas[2, 2] > cap:
+            if cap_heading and meas[2, 2] > cap:
                 scale = cap / meas[2, 2]
                 hw *= scale
                 meas *= scale
@@ -1145,6 +1169,7 @@ class WallMapper:
             shift = float(d1 @ centre - d0 @ centre)
             door.t0 += shift
             door.t1 += shift
+        self._landmarks.rotate(angle, centre)
         if self._other_ends.shape[0]:
             self._other_ends = (self._other_ends - centre) @ rot.T + centre
         if self._view_walls.shape[0]:
@@ -1186,8 +1211,13 @@ class WallMapper:
         if self._direction is None and np.any(wall):
             self._learn_direction(wall, angle, length, sigma_angle, q, ray_dir, sigma_r)
         if self._direction is None:
+            if cfg.heading_correction:
+                # A first turn on the spot sees the start views' edges again.
+                self._landmark_pairs = self._localise_landmarks(matches, sigma_r)
+                q, a, b, length, angle = geometry()
             self._others_from(np.flatnonzero(wall), a, b)
             self._view_walls = np.stack([a[wall], b[wall]], axis=1)
+            self._observe_landmarks(matches, sigma_r)
             return
 
         # Pose correction: against the spines, else against the main direction.
@@ -1202,6 +1232,7 @@ class WallMapper:
                 gate = max(math.radians(cfg.heading_gate_deg), 2.0 * sigma)
                 if delta is not None and abs(delta) <= gate:
                     self._correct_heading(delta, var)
+            self._landmark_pairs = self._localise_landmarks(matches, sigma_r)
             q, a, b, length, angle = geometry()
         # Spine observations: ribbons alike in both images along an axis; the
         # direction of a short one seen face on is poor, but the group's fit is not.
@@ -1233,6 +1264,109 @@ class WallMapper:
         self._others_from(np.flatnonzero(wall & ~explained), a, b)
         if cfg.heading_correction:
             self._anchor_view(matches, q, sigma_r)
+        self._observe_landmarks(matches, sigma_r)
+
+    # ------------------------------------------------------------------ landmarks
+
+    def _landmark_view(
+        self, matches: EdgeMatches, sigma_r: NDArray[np.float64]
+    ) -> tuple[EdgeObservations, NDArray[np.float64]]:
+        """The view's landmark candidates at the current pose, and their
+        robot-frame positions (K, 2)."""
+        assert self._pose is not None
+        lc = self.cfg.landmarks
+        p = matches.points[:, :2]
+        rng = _norm(p - self._cam)
+        ok = (rng <= lc.max_range) & (sigma_r <= lc.max_sigma) & (matches.occluding == 0)
+        sel = np.flatnonzero(ok)
+        pr = p[sel]
+        pose = self._pose
+        c, s = math.cos(pose.theta), math.sin(pose.theta)
+        rot = np.array([[c, -s], [s, c]])
+        q = pr @ rot.T + pose.translation
+        ray = (_unit(pr - self._cam)) @ rot.T
+        floor = self.cfg.point_sigma_floor
+        sig_b = np.hypot(rng[sel] * lc.bearing_sigma_px / self._fx, lc.bearing_floor)
+        cov = point_covariance(ray, np.hypot(sigma_r[sel], floor), sig_b)
+        # Pose part: J P J^T with J = [I, d q / d theta].
+        rel = q - pose.translation
+        jt = np.stack([-rel[:, 1], rel[:, 0]], axis=1)
+        pc = self._cov
+        pose_cov = (
+            pc[:2, :2][None]
+            + jt[:, :, None] * pc[:2, 2][None, None, :]
+            + pc[2, :2][None, :, None] * jt[:, None, :]
+            + pc[2, 2] * (jt[:, :, None] * jt[:, None, :])
+        )
+        obs = EdgeObservations(
+            index=sel,
+            points=q,
+            cov=cov,
+            pose_cov=pose_cov,
+            sign=matches.sign[sel],
+            grey=matches.grey_ref[sel],
+        )
+        return obs, pr
+
+    def _localise_landmarks(self, matches: EdgeMatches, sigma_r: NDArray[np.float64]) -> int:
+        """Correct the pose with the view's edges that are known landmarks;
+        the number of edges that kept weight."""
+        lc = self.cfg.landmarks
+        if not lc.enabled or len(self._landmarks) == 0 or len(matches) == 0:
+            return 0
+        obs, pr = self._landmark_view(matches, sigma_r)
+        rows, lms = self._landmarks.pairs(obs, (self._travel, self._turned))
+        if rows.shape[0] < lc.min_pairs:
+            return 0
+        assert self._pose is not None
+        pts = pr[rows]
+        target = self._landmarks.positions_of(lms)
+        total = obs.cov[rows] + self._landmarks.covariances(lms)
+        # Two scalar measurements per pair: along and across the edge's ray.
+        u = np.stack([total[:, 0, 0] - total[:, 1, 1], 2.0 * total[:, 0, 1]], axis=1)
+        ang = 0.5 * np.arctan2(u[:, 1], u[:, 0])
+        d1 = np.stack([np.cos(ang), np.sin(ang)], axis=1)
+        d2 = np.stack([-d1[:, 1], d1[:, 0]], axis=1)
+        dirs = np.concatenate([d1, d2])
+        px = np.concatenate([pts[:, 0], pts[:, 0]])
+        py = np.concatenate([pts[:, 1], pts[:, 1]])
+        tx = np.concatenate([target[:, 0], target[:, 0]])
+        ty = np.concatenate([target[:, 1], target[:, 1]])
+        var = np.einsum("ki,kij,kj->k", dirs, np.concatenate([total, total]), dirs)
+        nx, ny = dirs[:, 0], dirs[:, 1]
+
+        def residual(x: NDArray[np.float64]) -> NDArray[np.float64]:
+            c, s = math.cos(x[2]), math.sin(x[2])
+            return nx * (c * px - s * py + x[0] - tx) + ny * (s * px + c * py + x[1] - ty)
+
+        cc, ss = math.cos(self._pose.theta), math.sin(self._pose.theta)
+        h = np.empty((dirs.shape[0], 3))
+        h[:, 0] = nx
+        h[:, 1] = ny
+        h[:, 2] = nx * -(ss * px + cc * py) + ny * (cc * px - ss * py)
+        prior = self._cov.copy()
+        kept = self._apply_update(h, var, residual, cap_heading=False)
+        # The pairs share the landmarks' placement error (the poses that
+        # placed them): they make the pose known no better than that, and a
+        # view's heading no better than heading_meas_floor_deg.
+        floor = min(
+            float(np.mean(self._landmarks.floors(lms))), float(np.linalg.eigvalsh(prior[:2, :2])[0])
+        )
+        w, v = np.linalg.eigh(self._cov[:2, :2])
+        if w[0] < floor:
+            self._cov[:2, :2] = (v * np.maximum(w, floor)) @ v.T
+        floor_h = min(math.radians(self.cfg.heading_meas_floor_deg) ** 2, float(prior[2, 2]))
+        if self._cov[2, 2] < floor_h:
+            k = math.sqrt(floor_h / max(self._cov[2, 2], 1e-18))
+            self._cov[2, :] *= k
+            self._cov[:, 2] *= k
+        return (kept + 1) // 2
+
+    def _observe_landmarks(self, matches: EdgeMatches, sigma_r: NDArray[np.float64]) -> None:
+        if not self.cfg.landmarks.enabled or len(matches) == 0 or self._pose is None:
+            return
+        obs, _ = self._landmark_view(matches, sigma_r)
+        self._landmarks.observe(obs, self._t, (self._travel, self._turned))
 
     def _learn_direction(
         self,
@@ -1755,6 +1889,8 @@ class WallMapper:
             segment_spine=on_all,
             segment_observations=obs_all,
             view_walls=self._view_walls.copy(),
+            landmark_pairs=self._landmark_pairs,
+            landmarks=self._landmarks.positions,
         )
 
     def _wall_runs(

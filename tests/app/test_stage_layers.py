@@ -21,6 +21,7 @@ from app.stage_layers import (
     DisparityLayer,
     EdgeOverlayLayer,
     FreeSpaceLayer,
+    LandmarksLayer,
     MatchesLayer,
     OccupancyLayer,
     PlanLayer,
@@ -84,6 +85,7 @@ def test_the_page_gets_the_layers_of_the_stages_it_runs(config, assembly) -> Non
         "view_free_space",
         "wall_spines",
         "walls",
+        "edge_landmarks",
         "matches",
         "radial",
         "plan",
@@ -164,7 +166,14 @@ def test_switched_off_layers_hide_and_catch_up_when_shown(server, base_snap) -> 
 
 
 def test_stage_layers_hide_their_content_without_output(server, base_snap) -> None:
-    layers = [MatchesLayer(320), SpinesLayer(), WallsLayer(), ViewPolygonLayer(), RadialLayer()]
+    layers = [
+        MatchesLayer(320),
+        SpinesLayer(),
+        WallsLayer(),
+        LandmarksLayer(1.27),
+        ViewPolygonLayer(),
+        RadialLayer(),
+    ]
     registry = registry_of(server, *layers)
     registry.update(base_snap)
     for layer in layers:
@@ -276,6 +285,22 @@ def test_walls_are_boxes_by_kind_in_the_model_frame(server, assembly, base_snap)
     registry.update(with_layers(base_snap, walls=msg.wall_model(["wall"], t=2.0, spines=0)))
     assert walls.boxes["wall"].count == 1 and not walls.boxes["door"].handle.visible
     assert not lines.visible
+
+
+def test_edge_landmarks_are_points_at_the_cameras_height(server, base_snap) -> None:
+    layer = LandmarksLayer(1.27)
+    registry = registry_of(server, layer)
+    model = dataclasses.replace(
+        msg.wall_model(["wall"]), landmarks=np.array([[1.0, 2.0], [3.0, -1.0], [4.0, 0.5]])
+    )
+    registry.update(with_layers(base_snap, walls=model))
+    assert layer.points.count == 3 and layer.content.visible
+    pts = layer.points.handle.points
+    np.testing.assert_allclose(pts[:, :2], model.landmarks, atol=5e-3)  # sent as float16
+    np.testing.assert_allclose(pts[:, 2], 1.27, atol=5e-3)
+    # A model without landmarks hides the points.
+    registry.update(with_layers(base_snap, walls=msg.wall_model(["wall"], t=2.0)))
+    assert layer.points.count == 0 and not layer.points.handle.visible
 
 
 # --------------------------------------------------------------------------- free space

@@ -40,10 +40,10 @@ def cfg(config: Config) -> WallModelConfig:
 
 
 def hallway_points(pose: SE2, x_end: float = 9.0, step: float = 0.35) -> np.ndarray:
-    """World points of a hallway (walls y = 0 and y = 2.4) seen from ``pose``, robot frame."""
-    world = np.concatenate(
-        [wall_points(2.4, pose.x + 1.6, x_end, step), wall_points(0.0, pose.x + 1.6, x_end, step)]
-    )
+    """World points of a hallway (walls y = 0 and y = 2.4) seen from ``pose``, robot frame:
+    edges at fixed places (every ``step`` from x = 0), those 1.6 m ahead and farther."""
+    x0 = math.ceil((pose.x + 1.6) / step - 1e-9) * step
+    world = np.concatenate([wall_points(2.4, x0, x_end, step), wall_points(0.0, x0, x_end, step)])
     return pose.apply_inverse(world)
 
 
