@@ -277,6 +277,25 @@ def main_direction(
     return float(mean), float(np.sum(w[near]))
 
 
+def consensus_direction(phi: NDArray[np.float64], var: NDArray[np.float64], period: float) -> float:
+    """The direction most views agree on: the weighted mean of the estimates
+    ``phi`` (K,) (rad, modulo ``period``) of variance ``var`` (K,) that lie
+    within 3 sigma of the estimate with the most weight within 3 sigma of it.
+
+    A view that fixes its direction from the wrong ribbon (a door leaf, a
+    room wall seen through a doorway) would otherwise drag the mean by its
+    share of the weight: one view in twenty at 17 degrees moves it by one.
+    """
+    w = 1.0 / var
+    sd = np.sqrt(var)
+    d = _wrap_period(phi[None, :] - phi[:, None], period)  # (K, K): j relative to i
+    near = np.abs(d) <= 3.0 * sd[None, :]
+    mode = int(np.argmax((near * w[None, :]).sum(axis=1)))
+    keep = near[mode]
+    mean = phi[mode] + float(np.sum(w[keep] * d[mode, keep]) / np.sum(w[keep]))
+    return float(mean % period)
+
+
 def _wrap_period(x: NDArray[np.float64] | float, period: float) -> NDArray[np.float64]:
     """Wrap angles into [-period/2, period/2)."""
     return (np.asarray(x, dtype=np.float64) + 0.5 * period) % period - 0.5 * period
@@ -654,8 +673,8 @@ class WallMapper:
         self._anchor_last: SE2 | None = None
         self._anchor_var = math.radians(self.cfg.heading_meas_floor_deg) ** 2
         self._anchor_turn = 0.0
-        self._dir_sum = 0j
-        self._dir_weight = 0.0
+        self._dir_views: list[tuple[float, float]] = []
+        """Each start view's main direction (rad, folded) and its variance."""
         self._dir_support = 0.0
         self._spines: list[_Spine] = []
         self._doors: list[_Door] = []
@@ -1385,7 +1404,7 @@ class WallMapper:
         """
         cfg = self.cfg
         start = self._start_var <= math.radians(cfg.start_heading_sigma_deg) ** 2
-        if not start and self._dir_weight > 0.0:
+        if not start and self._dir_views:
             self._freeze_direction()
             return
         w = length / (1.0 + (sigma_angle / math.radians(1.0)) ** 2)
@@ -1396,10 +1415,7 @@ class WallMapper:
         delta, var = self._line_deviation(phi, groups, q, ray_dir, sigma_r, grow=True)
         if delta is None:
             return
-        phi = (phi + delta) % self._period
-        scale = 2.0 * math.pi / self._period
-        self._dir_sum += complex(math.cos(scale * phi), math.sin(scale * phi)) / var
-        self._dir_weight += 1.0 / var
+        self._dir_views.append(((phi + delta) % self._period, var))
         self._dir_support += float(np.sum(length[wall]))
         if self._dir_support >= cfg.min_direction_support and (
             not start or self._frames >= cfg.start_views
@@ -1407,9 +1423,11 @@ class WallMapper:
             self._freeze_direction()
 
     def _freeze_direction(self) -> None:
-        scale = 2.0 * math.pi / self._period
-        phi = (math.atan2(self._dir_sum.imag, self._dir_sum.real) / scale) % self._period
-        self._direction = float(phi)
+        self._direction = consensus_direction(
+            np.array([v[0] for v in self._dir_views]),
+            np.array([v[1] for v in self._dir_views]),
+            self._period,
+        )
         self._set_axes()
         if self._start_view is not None:
             self._anchor_cam, self._anchor = self._start_view

@@ -7,6 +7,8 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from robot.core.camera import TrinocularHead
 from robot.core.config import Config, WallModelConfig
@@ -21,6 +23,7 @@ from robot.mapping.walls import (
     WallModel,
     _Door,
     _Spine,
+    consensus_direction,
     door_candidates,
     main_direction,
     robust_line,
@@ -96,6 +99,36 @@ def test_main_direction_weighted_by_length_folds_orthogonal_walls() -> None:
     assert math.degrees(phi) == pytest.approx(10.0, abs=0.3)
     assert support == pytest.approx(5.0)
     assert math.isnan(main_direction(np.zeros(0), np.zeros(0), math.pi, 0.1)[0])
+
+
+def test_consensus_direction_ignores_a_view_that_took_the_wrong_ribbon() -> None:
+    rng = np.random.default_rng(3)
+    sd = math.radians(0.6)
+    phi = math.radians(1.0) + rng.normal(0.0, 0.3 * sd, 20)
+    phi[7] = math.radians(17.3)  # a room wall seen through a doorway
+    var = np.full(20, sd * sd)
+    got = consensus_direction(phi, var, 0.5 * math.pi)
+    assert math.degrees(got) == pytest.approx(1.0, abs=0.1)
+    # The weighted circular mean it replaces is dragged by the outlier.
+    scale = 4.0
+    mean = np.angle(np.sum(np.exp(1j * scale * phi))) / scale
+    assert math.degrees(mean) > 1.5
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.floats(0.0, 0.5 * math.pi, exclude_max=True), st.integers(0, 2**16))
+def test_consensus_direction_turns_with_its_views(shift: float, seed: int) -> None:
+    """Across the fold (89.9 and 0.1 degrees are one direction) and for any
+    rotation of all views, the consensus turns with them."""
+    period = 0.5 * math.pi
+    rng = np.random.default_rng(seed)
+    phi = rng.normal(0.0, math.radians(0.3), 12) % period
+    var = np.full(12, math.radians(0.6) ** 2)
+    base = consensus_direction(phi, var, period)
+    moved = consensus_direction((phi + shift) % period, var, period)
+    diff = math.remainder(moved - base - shift, period)
+    assert abs(diff) < 1e-9
+    assert abs(math.remainder(base, period)) < math.radians(0.5)
 
 
 def test_robust_line_ignores_a_recessed_minority() -> None:
