@@ -13,7 +13,9 @@ Per stereo pair (:meth:`WallMapper.update`):
    perpendicular walls, so with ``orthogonal`` the angles are folded modulo
    90 degrees and spines run along both axes. The direction is fixed while
    the robot still stands where it started (the odometry heading is exact
-   there) and stays the reference of the model afterwards.
+   there), as the consensus of the start views (:func:`consensus_direction`:
+   a view that took the wrong ribbon does not drag it), and stays the
+   reference of the model afterwards.
 3. Pose correction (the odometry correction by vision of Mobi's companion
    papers), an extended Kalman filter on the robot's pose in the model
    frame: the odometry's translation predicts it, with its turn corrected by
