@@ -166,8 +166,7 @@ class EdgeLandmarks:
 
     def covariances(self, idx: NDArray[np.intp]) -> NDArray[np.float64]:
         """Covariance of landmarks ``idx`` (K, 2, 2), m^2."""
-        extra = self._floor[idx] + self.cfg.systematic_sigma**2
-        return _inv2(self._info[idx]) + extra[:, None, None] * np.eye(2)[None]
+        return _inv2(self._info[idx]) + self.floors(idx)[:, None, None] * np.eye(2)[None]
 
     def pairs(
         self, obs: EdgeObservations, odometer: tuple[float, float]
