@@ -14,8 +14,9 @@ Per stereo pair (:meth:`WallMapper.update`):
    90 degrees and spines run along both axes. The direction is fixed while
    the robot still stands where it started (the odometry heading is exact
    there), as the consensus of the start views (:func:`consensus_direction`:
-   a view that took the wrong ribbon does not drag it), and stays the
-   reference of the model afterwards.
+   a view that took the wrong ribbon does not drag it), each from its wall
+   lines of three matches or more (a lone ribbon between two objects of an
+   open floor is no wall), and stays the reference of the model afterwards.
 3. Pose correction (the odometry correction by vision of Mobi's companion
    papers), an extended Kalman filter on the robot's pose in the model
    frame: the odometry's translation predicts it, with its turn corrected by
@@ -269,7 +270,14 @@ def main_direction(
     smooth = np.zeros(bins)
     for k in kernel_offsets:
         smooth += np.roll(hist, k)
-    peak = (int(np.argmax(smooth)) + 0.5) / bins * period
+    # The middle of the highest plateau: a box-smoothed cluster of equal
+    # angles is flat over the kernel, and its first bin lies a tolerance off.
+    top = smooth >= smooth.max() * (1.0 - 1e-12)
+    first = int(np.argmax(top))
+    run = first
+    while run + 1 < bins and top[run + 1]:
+        run += 1
+    peak = (0.5 * (first + run) + 0.5) / bins * period
     dev = np.abs(_wrap_period(a - peak, period))
     near = dev <= tolerance
     if not np.any(near):
@@ -1547,7 +1555,9 @@ class WallMapper:
         den = 0.0
         every = np.arange(q.shape[0])
         for g in groups:
-            if g.points.shape[0] < 2:
+            # A lone ribbon between two objects is no wall to fix the main
+            # direction with (the clutter of an open floor lines up anyhow).
+            if g.points.shape[0] < (3 if grow else 2):
                 continue
             d, nrm = self._axis_vectors(g.axis, direction)
             pts = g.points

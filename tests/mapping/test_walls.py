@@ -131,6 +131,39 @@ def test_consensus_direction_turns_with_its_views(shift: float, seed: int) -> No
     assert abs(math.remainder(base, period)) < math.radians(0.5)
 
 
+def test_lone_ribbons_between_objects_fix_no_main_direction(head, cfg) -> None:
+    """An open floor's furniture: faces of isolated objects, all at 30
+    degrees, each one ribbon between two edges, with another object's corner
+    on its line. They line up, but they are no wall: the start views leave
+    the main direction open."""
+    face = 0.75 * np.array([math.cos(math.radians(30.0)), math.sin(math.radians(30.0))])
+    pts, ids = [], []
+    for k, p0 in enumerate(np.array([[2.5, -2.0], [3.5, -0.4], [3.0, 1.0]])):
+        pts += [p0, p0 + face, p0 + 2.4 * face]
+        ids += [k, k, 10 + k]
+    pts_a, ids_a = np.array(pts), np.array(ids)
+    order = image_order(head, pts_a)
+    sim = np.where(ids_a[order][1:] == ids_a[order][:-1], 0.9, 0.1)
+    out = feed(
+        WallMapper(cfg, head), head, pts_a, SE2(), cfg.start_views + 2, ribbon_similarity=sim
+    )
+    assert out.main_direction is None
+    # A textured wall (edges every 0.35 m) fixes it.
+    wall = np.concatenate([wall_points(-1.8, 2.6, 6.0, 0.35), wall_points(1.8, 2.6, 6.0, 0.35)])
+    out = feed(WallMapper(cfg, head), head, wall, SE2(), cfg.start_views + 2)
+    assert out.main_direction is not None
+    assert abs(math.remainder(out.main_direction, 0.5 * math.pi)) < math.radians(0.5)
+
+
+def test_main_direction_of_equal_angles_is_their_angle() -> None:
+    """Equal angles make the smoothed histogram flat over the kernel: the
+    peak is the plateau's middle, not its first bin a tolerance off."""
+    a = np.full(3, math.radians(30.0))
+    phi, support = main_direction(a, np.array([0.2, 0.3, 0.1]), 0.5 * math.pi, math.radians(8.0))
+    assert math.degrees(phi) == pytest.approx(30.0, abs=1e-6)
+    assert support == pytest.approx(0.6)
+
+
 def test_robust_line_ignores_a_recessed_minority() -> None:
     t = np.linspace(0.0, 4.0, 12)
     o = 0.02 * t  # slope 0.02
