@@ -1018,8 +1018,11 @@ class WallMapper:
         nn: NDArray[np.float64],
         oo: NDArray[np.float64],
         var: NDArray[np.float64],
+        cap_heading: bool = True,
     ) -> int:
-        """Update the pose so that the matches ``ii`` lie on their spines."""
+        """Update the pose so that the matches ``ii`` (robot frame) lie on the
+        lines of normals ``nn`` (M, 2) and offsets ``oo`` (M,) in the model
+        frame (their spines), with variances ``var`` (M,)."""
         assert self._pose is not None
         pr = p_robot[ii]
         px, py = pr[:, 0], pr[:, 1]
@@ -1034,7 +1037,7 @@ class WallMapper:
         h[:, 0] = nx
         h[:, 1] = ny
         h[:, 2] = nx * -(ss * px + cc * py) + ny * (cc * px - ss * py)
-        return self._apply_update(h, var, residual)
+        return self._apply_update(h, var, residual, cap_heading)
 
     def _cov_n(self, nrm: NDArray[np.float64], q: NDArray[np.float64]) -> NDArray[np.float64]:
         """Variance of each point's offset along ``nrm`` from the pose uncertainty (M,)."""
@@ -1311,9 +1314,8 @@ class WallMapper:
         pr = p[sel]
         pose = self._pose
         c, s = math.cos(pose.theta), math.sin(pose.theta)
-        rot = np.array([[c, -s], [s, c]])
-        q = pr @ rot.T + pose.translation
-        ray = (_unit(pr - self._cam)) @ rot.T
+        q = pose.apply(pr)
+        ray = _unit(pr - self._cam) @ np.array([[c, s], [-s, c]])
         floor = self.cfg.point_sigma_floor
         sig_b = np.hypot(rng[sel] * lc.bearing_sigma_px / self._fx, lc.bearing_floor)
         cov = point_covariance(ray, np.hypot(sigma_r[sel], floor), sig_b)
@@ -1348,33 +1350,19 @@ class WallMapper:
         if rows.shape[0] < lc.min_pairs:
             return 0
         assert self._pose is not None
-        pts = pr[rows]
         target = self._landmarks.positions_of(lms)
         total = obs.cov[rows] + self._landmarks.covariances(lms)
-        # Two scalar measurements per pair: along and across the edge's ray.
+        # Two scalar measurements per pair, along the principal axes of its
+        # covariance: the landmark lies on both lines through it.
         u = np.stack([total[:, 0, 0] - total[:, 1, 1], 2.0 * total[:, 0, 1]], axis=1)
         ang = 0.5 * np.arctan2(u[:, 1], u[:, 0])
         d1 = np.stack([np.cos(ang), np.sin(ang)], axis=1)
-        d2 = np.stack([-d1[:, 1], d1[:, 0]], axis=1)
-        dirs = np.concatenate([d1, d2])
-        px = np.concatenate([pts[:, 0], pts[:, 0]])
-        py = np.concatenate([pts[:, 1], pts[:, 1]])
-        tx = np.concatenate([target[:, 0], target[:, 0]])
-        ty = np.concatenate([target[:, 1], target[:, 1]])
+        dirs = np.concatenate([d1, np.stack([-d1[:, 1], d1[:, 0]], axis=1)])
         var = np.einsum("ki,kij,kj->k", dirs, np.concatenate([total, total]), dirs)
-        nx, ny = dirs[:, 0], dirs[:, 1]
-
-        def residual(x: NDArray[np.float64]) -> NDArray[np.float64]:
-            c, s = math.cos(x[2]), math.sin(x[2])
-            return nx * (c * px - s * py + x[0] - tx) + ny * (s * px + c * py + x[1] - ty)
-
-        cc, ss = math.cos(self._pose.theta), math.sin(self._pose.theta)
-        h = np.empty((dirs.shape[0], 3))
-        h[:, 0] = nx
-        h[:, 1] = ny
-        h[:, 2] = nx * -(ss * px + cc * py) + ny * (cc * px - ss * py)
+        offsets = np.sum(dirs * np.concatenate([target, target]), axis=1)
+        pts = np.concatenate([pr[rows], pr[rows]])
         prior = self._cov.copy()
-        kept = self._apply_update(h, var, residual, cap_heading=False)
+        kept = self._solve(pts, np.arange(pts.shape[0]), dirs, offsets, var, cap_heading=False)
         # The pairs share the landmarks' placement error (the poses that
         # placed them): they make the pose known no better than that, and a
         # view's heading no better than heading_meas_floor_deg.
