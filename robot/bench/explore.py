@@ -21,7 +21,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -111,6 +111,12 @@ def add_args(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--json", default=None, metavar="FILE", help="also write every run's report"
     )
+    parser.add_argument(
+        "--pictures",
+        default=None,
+        metavar="DIR",
+        help="also draw each run's end state against the truth (DIR/WORLD_seedN.png)",
+    )
 
 
 def _runs(args: argparse.Namespace) -> list[tuple[WorldRun, int]]:
@@ -193,13 +199,18 @@ def run(args: argparse.Namespace) -> int:
             over["perception.dense_stereo.enabled"] = False
         cfg = load_config(args.config, over)
         finished: list[bool] = [False]
+        seen = _EndState()
 
-        def watch(snap: Any, finished: list[bool] = finished) -> None:
+        def watch(snap: Any, finished: list[bool] = finished, seen: _EndState = seen) -> None:
             if any("finished" in e.text for e in snap.events[-3:]):
                 finished[0] = True
+            if args.pictures:
+                seen.observe(snap)
 
         result = run_headless(cfg, task="explore", duration=wr.duration, on_tick=watch)
         r = result.report
+        if args.pictures:
+            _picture(Path(args.pictures) / f"{wr.name}_seed{seed}.png", result, seen)
         for name, values in result.assembly.robot.pipeline.timings_ms().items():
             timings.setdefault(name, []).extend(values)
         row = _row(wr, seed, r, finished[0])
@@ -217,6 +228,56 @@ def run(args: argparse.Namespace) -> int:
     if args.json:
         Path(args.json).write_text(json.dumps(reports, indent=2) + "\n", encoding="utf-8")
     return 0 if ok else 1
+
+
+@dataclass
+class _EndState:
+    """What the end-state picture needs from the run: the true path, the
+    newest free space, wall model and frontiers."""
+
+    path: list[tuple[float, float]] = field(default_factory=list)
+    snap: Any = None
+    frontiers: Any = None
+
+    def observe(self, snap: Any) -> None:
+        self.snap = snap
+        if snap.truth_pose is not None:
+            p = (float(snap.truth_pose.x), float(snap.truth_pose.y))
+            if not self.path or abs(p[0] - self.path[-1][0]) + abs(p[1] - self.path[-1][1]) > 0.02:
+                self.path.append(p)
+        plan = snap.layers.get("plan")
+        if plan is not None and getattr(plan, "frontiers", None) is not None:
+            self.frontiers = plan.frontiers
+
+
+def _picture(out: Path, result: Any, seen: _EndState) -> None:
+    """Write the end state of one run (:func:`end_state_picture`) to ``out``."""
+    import cv2
+
+    from robot.bench.explore_picture import end_state_picture
+    from robot.mapping.free_space import FreeSpace
+    from robot.mapping.walls import WallModel
+
+    snap = seen.snap
+    world = result.assembly.world
+    free = None if snap is None else snap.layers.get("free_space")
+    if world is None or not isinstance(free, FreeSpace):
+        print(f"no end-state picture for {out.name}: no free space")
+        return
+    walls = snap.layers.get("walls")
+    cfg = result.assembly.config
+    img = end_state_picture(
+        world,
+        free,
+        radius=cfg.body.radius,
+        body_height=cfg.body.height,
+        path=np.array(seen.path, dtype=np.float64).reshape(-1, 2),
+        walls=walls if isinstance(walls, WallModel) else None,
+        frontiers=seen.frontiers,
+    )
+    out.parent.mkdir(parents=True, exist_ok=True)
+    if not cv2.imwrite(str(out), img):
+        print(f"could not write {out}")
 
 
 def _bars(runs: list[tuple[WorldRun, int]], reports: list[dict[str, Any]]) -> bool:
