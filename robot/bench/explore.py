@@ -115,7 +115,8 @@ def add_args(parser: argparse.ArgumentParser) -> None:
         "--pictures",
         default=None,
         metavar="DIR",
-        help="also draw each run's end state against the truth (DIR/WORLD_seedN.png)",
+        help="also draw each run's end state against the truth (DIR/WORLD_seedN.png) and "
+        "log the planner's modes (DIR/WORLD_seedN.log)",
     )
 
 
@@ -233,11 +234,13 @@ def run(args: argparse.Namespace) -> int:
 @dataclass
 class _EndState:
     """What the end-state picture needs from the run: the true path, the
-    newest free space, wall model and frontiers."""
+    newest free space, wall model and frontiers, and the planner's changes
+    of mode and status (time s, mode, status, goal)."""
 
     path: list[tuple[float, float]] = field(default_factory=list)
     snap: Any = None
     frontiers: Any = None
+    log: list[tuple[float, str, str, Any]] = field(default_factory=list)
 
     def observe(self, snap: Any) -> None:
         self.snap = snap
@@ -248,6 +251,12 @@ class _EndState:
         plan = snap.layers.get("plan")
         if plan is not None and getattr(plan, "frontiers", None) is not None:
             self.frontiers = plan.frontiers
+        changed = plan is not None and (
+            not self.log or self.log[-1][1:3] != (plan.mode, plan.status)
+        )
+        if changed:
+            goal = None if plan.goal is None else [round(float(v), 2) for v in plan.goal]
+            self.log.append((round(float(snap.t), 1), plan.mode, plan.status, goal))
 
 
 def _picture(out: Path, result: Any, seen: _EndState) -> None:
@@ -278,6 +287,8 @@ def _picture(out: Path, result: Any, seen: _EndState) -> None:
     out.parent.mkdir(parents=True, exist_ok=True)
     if not cv2.imwrite(str(out), img):
         print(f"could not write {out}")
+    lines = [f"{t:8.1f}  {mode:<8} {status}  goal {goal}" for t, mode, status, goal in seen.log]
+    out.with_suffix(".log").write_text("\n".join(lines) + "\n", encoding="utf-8")
 
 
 def _bars(runs: list[tuple[WorldRun, int]], reports: list[dict[str, Any]]) -> bool:
