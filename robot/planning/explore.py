@@ -27,7 +27,9 @@ Each plan (:meth:`ExplorePlanner.update` in mode ``plan``):
    ribbons that look different in both images, open doorways). A cluster's
    value is the unknown area within ``gain_radius`` of it (a doorway is worth
    the room behind it); clusters worth less than ``min_frontier`` are
-   ignored, as are frontiers already looked at.
+   ignored, as are frontiers already looked at. The wall model's walls and
+   closed doors are solid here, except where the merged free space lies
+   across them (views have seen through there).
 3. Shortest paths from the robot (Dijkstra on a ``plan_resolution`` grid)
    cost distance times a penalty for low clearance, so paths keep to the
    middle of free space. A frontier cluster's target is its cheapest cell
@@ -793,7 +795,11 @@ class ExplorePlanner:
             ends = (self._closed - np.array(free.origin)) / pres - 0.5
             for a, b in np.round(ends * 16).astype(np.int64):
                 cv2.line(wall, (int(a[0]), int(a[1])), (int(b[0]), int(b[1])), 1, 3, cv2.LINE_8, 4)
-            obst_p = obst_p | (wall > 0)
+            # Where the merged free space lies across a wall segment, views
+            # have seen through it: no wall stands there (a spine along an
+            # open door's leaf drawn on across the corridor, say).
+            seen_through = raster.pool(free.free, k, "min")
+            obst_p = obst_p | ((wall > 0) & ~seen_through)
         unknown = (~seen_p & ~obst_p).astype(np.uint8)
         unknown = np.pad(unknown, 1, constant_values=1)
         core = cv2.erode(unknown, np.ones((3, 3), np.uint8))

@@ -184,6 +184,42 @@ def test_done_when_nothing_new_is_reachable(config: Config) -> None:
     assert drive.step().done
 
 
+@pytest.mark.parametrize("seen_through", [True, False])
+def test_a_wall_segment_across_seen_free_space_hides_nothing(
+    config: Config, seen_through: bool
+) -> None:
+    """A corridor (y 1..3) seen free up to x 9.5, unexplored beyond; the wall
+    model's segments run along its walls and one crosses it at x 9.0 (a spine
+    along an open door's leaf, drawn on). Where the free space lies across
+    that segment, views have seen through it: the frontier beyond is still
+    in sight and the robot goes for it. Where the corridor really ends at it
+    (the cells along it not free), nothing lies beyond."""
+    shape = (80, 200)
+    free = np.zeros(shape, dtype=bool)
+    free[20:60, 2:190] = True
+    if not seen_through:
+        free[20:60, 178:182] = False  # the corridor ends in a wall at x 9.0
+    wall = np.zeros(shape, dtype=bool)
+    wall[19, :190] = wall[60, :190] = wall[20:60, 1] = True
+    closed = np.array(
+        [[[0.05, 0.97], [9.5, 0.97]], [[0.05, 3.03], [9.5, 3.03]], [[9.0, 0.5], [9.0, 3.5]]]
+    )
+    planner = ExplorePlanner(
+        dataclasses.replace(config.planning.explore, initial_scan_deg=0.0),
+        config.limits,
+        RADIUS,
+        np.random.default_rng(0),
+    )
+    drive = Drive(planner, SE2(2.0, 2.0, 0.0), make_free(free, 0.0, obstacle=wall))
+    farthest = drive.pose.x
+    for _ in range(2400):
+        out = drive.step(closed=closed)
+        farthest = max(farthest, drive.pose.x)
+        if out.done or farthest > 7.0:
+            break
+    assert (farthest > 7.0) == seen_through, f"farthest x {farthest:.2f} ({out.status})"
+
+
 @dataclass(frozen=True)
 class Grid:
     occupied: np.ndarray
