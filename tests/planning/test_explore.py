@@ -43,6 +43,16 @@ def planner(config: Config) -> ExplorePlanner:
     return ExplorePlanner(config.planning.explore, config.limits, RADIUS, np.random.default_rng(1))
 
 
+def no_scan_planner(config: Config) -> ExplorePlanner:
+    """A planner that skips the initial look around (seed 0)."""
+    return ExplorePlanner(
+        dataclasses.replace(config.planning.explore, initial_scan_deg=0.0),
+        config.limits,
+        RADIUS,
+        np.random.default_rng(0),
+    )
+
+
 @dataclass
 class Drive:
     """Integrates the planner's commands (unicycle at the control rate)."""
@@ -147,12 +157,7 @@ def test_prefers_the_branch_that_leads_somewhere(config: Config) -> None:
     wall[30:170, 120] = True
     wall[30:90, 99] = wall[110:170, 99] = True
     wall[90:110, 19] = True
-    planner = ExplorePlanner(
-        dataclasses.replace(config.planning.explore, initial_scan_deg=0.0),
-        config.limits,
-        RADIUS,
-        np.random.default_rng(0),
-    )
+    planner = no_scan_planner(config)
     drive = Drive(planner, SE2(2.0, 5.0, 0.0), make_free(free, 0.0, obstacle=wall))
     lowest = drive.pose.y
     for _ in range(1200):
@@ -204,12 +209,7 @@ def test_a_wall_segment_across_seen_free_space_hides_nothing(
     closed = np.array(
         [[[0.05, 0.97], [9.5, 0.97]], [[0.05, 3.03], [9.5, 3.03]], [[9.0, 0.5], [9.0, 3.5]]]
     )
-    planner = ExplorePlanner(
-        dataclasses.replace(config.planning.explore, initial_scan_deg=0.0),
-        config.limits,
-        RADIUS,
-        np.random.default_rng(0),
-    )
+    planner = no_scan_planner(config)
     drive = Drive(planner, SE2(2.0, 2.0, 0.0), make_free(free, 0.0, obstacle=wall))
     farthest = drive.pose.x
     for _ in range(2400):
@@ -237,12 +237,7 @@ def test_obstacle_grid_blocks_paths(config: Config) -> None:
     wall = np.zeros(shape, dtype=bool)
     wall[9, :] = wall[50, :] = True
     grid = Grid(np.ones((40, 2), dtype=bool), (4.0, 0.5), 0.05)  # x 4.0..4.1 across the corridor
-    planner = ExplorePlanner(
-        dataclasses.replace(config.planning.explore, initial_scan_deg=0.0),
-        config.limits,
-        RADIUS,
-        np.random.default_rng(0),
-    )
+    planner = no_scan_planner(config)
     drive = Drive(planner, SE2(1.0, 1.7, 0.0), make_free(free, 0.0, obstacle=wall, seen=seen))
     for _ in range(1500):
         drive.step(obstacles=[grid])
@@ -302,12 +297,7 @@ def test_framed_grid_is_moved_into_the_planner_frame(config: Config) -> None:
     wall[9, :] = wall[50, :] = True
     # In the grid's frame the row of cells is at x = 3.0; the frame is 1 m behind.
     grid = FramedGrid(np.ones((40, 2), dtype=bool), (3.0, 0.5), 0.05, SE2(1.0, 0.0, 0.0))
-    planner = ExplorePlanner(
-        dataclasses.replace(config.planning.explore, initial_scan_deg=0.0),
-        config.limits,
-        RADIUS,
-        np.random.default_rng(0),
-    )
+    planner = no_scan_planner(config)
     drive = Drive(planner, SE2(1.0, 1.5, 0.0), make_free(free, 0.0, obstacle=wall))
     for _ in range(1500):
         drive.step(obstacles=[grid])
@@ -326,12 +316,7 @@ def test_looks_into_a_room_through_its_doorway(config: Config) -> None:
     wall[19, :] = wall[60, :] = True
     wall[:, 1] = wall[:, 198] = True
     wall[60, 140:158] = False  # the doorway, x 7.0..7.9
-    planner = ExplorePlanner(
-        dataclasses.replace(config.planning.explore, initial_scan_deg=0.0),
-        config.limits,
-        RADIUS,
-        np.random.default_rng(0),
-    )
+    planner = no_scan_planner(config)
     drive = Drive(planner, SE2(1.5, 2.0, 0.0), make_free(free, 0.0, obstacle=wall))
     looked = False
     frontier_seen = False
@@ -365,12 +350,7 @@ def test_moves_straight_along_a_ragged_corridor(config: Config) -> None:
     wall = np.zeros(shape, dtype=bool)
     wall[9, :] = wall[58, :] = True
     wall[:, 0] = True
-    planner = ExplorePlanner(
-        dataclasses.replace(config.planning.explore, initial_scan_deg=0.0),
-        config.limits,
-        RADIUS,
-        np.random.default_rng(0),
-    )
+    planner = no_scan_planner(config)
     drive = Drive(planner, SE2(1.0, 1.7, 0.0), make_free(free, 0.0, obstacle=wall, seen=seen))
     turned = 0.0
     for _ in range(int(40 / drive.dt)):
@@ -436,12 +416,7 @@ def test_passes_a_doorway_the_wall_model_found(
     """Through the free space's narrow neck only where the wall model found the
     door (its jambs known to a few cm), never nearer a jamb than the body
     radius, and not past a box standing in the doorway."""
-    planner = ExplorePlanner(
-        dataclasses.replace(config.planning.explore, initial_scan_deg=0.0),
-        config.limits,
-        RADIUS,
-        np.random.default_rng(0),
-    )
+    planner = no_scan_planner(config)
     drive = Drive(planner, SE2(6.0, 2.0, 0.0), doorway_scene(blocked))
     jambs = np.array([[x, y] for x in (7.0, 7.9) for y in (3.0, 3.1)])
     deepest = drive.pose.y
@@ -470,12 +445,7 @@ def test_looks_square_on_into_a_doorway_whose_room_is_unseen(config: Config) -> 
     cells[62:, :] = 0  # nothing seen beyond the door's line
     cells[60:62, 140:158] &= ~FREE  # the doorway: seen, its free space kept off the jambs
     unseen = dataclasses.replace(scene, cells=cells)
-    planner = ExplorePlanner(
-        dataclasses.replace(config.planning.explore, initial_scan_deg=0.0),
-        config.limits,
-        RADIUS,
-        np.random.default_rng(0),
-    )
+    planner = no_scan_planner(config)
     drive = Drive(planner, SE2(2.0, 2.0, 0.0), unseen)
     view = np.array([7.45, 3.0 - config.planning.explore.door_view_distance])
     for _ in range(3000):
