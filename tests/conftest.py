@@ -7,6 +7,7 @@ from pathlib import Path
 
 import pytest
 
+from robot.core.camera import TrinocularHead
 from robot.core.config import Config, load_config
 
 REPO = Path(__file__).resolve().parents[1]
@@ -17,6 +18,12 @@ SHARED_DATA = Path(os.environ.get("ROBOT_SHARED_DATA", REPO.parent / "shared" / 
 def config() -> Config:
     """The repository's config.yaml, loaded and checked."""
     return load_config()
+
+
+@pytest.fixture(scope="session")
+def head(config: Config) -> TrinocularHead:
+    """The stereo head of config.yaml's rig."""
+    return TrinocularHead.from_config(config.rig)
 
 
 @pytest.fixture(scope="session")

@@ -24,11 +24,6 @@ from tests.mapping.support import image_order, make_matches
 
 
 @pytest.fixture(scope="module")
-def head(config: Config) -> TrinocularHead:
-    return TrinocularHead.from_config(config.rig)
-
-
-@pytest.fixture(scope="module")
 def wcfg(config: Config) -> WallModelConfig:
     """The wall model with the landmarks on (config.yaml ships them off)."""
     walls = config.mapping.walls

@@ -9,7 +9,7 @@ import math
 import numpy as np
 import pytest
 
-from robot.core.camera import Rig, TrinocularHead
+from robot.core.camera import Rig
 from robot.core.config import Config, FreeSpaceConfig
 from robot.core.geometry import SE2, points_in_polygon
 from robot.mapping.free_space import (
@@ -25,11 +25,6 @@ from robot.mapping.free_space import (
 )
 from robot.perception.edge_stereo import match_frame
 from tests.mapping.support import make_matches, wall_points
-
-
-@pytest.fixture(scope="module")
-def head(config: Config) -> TrinocularHead:
-    return TrinocularHead.from_config(config.rig)
 
 
 @pytest.fixture(scope="module")

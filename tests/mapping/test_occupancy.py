@@ -10,7 +10,6 @@ import cv2
 import numpy as np
 import pytest
 
-from robot.core.camera import TrinocularHead
 from robot.core.config import Config, OccupancyConfig
 from robot.core.errors import MapError
 from robot.core.geometry import SE2
@@ -29,11 +28,6 @@ from robot.mapping.occupancy import (
     save_grid,
 )
 from robot.perception.radial_map import RadialMap
-
-
-@pytest.fixture(scope="module")
-def head(config: Config) -> TrinocularHead:
-    return TrinocularHead.from_config(config.rig)
 
 
 @pytest.fixture(scope="module")

@@ -26,11 +26,6 @@ RES = 0.05
 
 
 @pytest.fixture(scope="module")
-def head(config: Config) -> TrinocularHead:
-    return TrinocularHead.from_config(config.rig)
-
-
-@pytest.fixture(scope="module")
 def mc(config: Config) -> ScanMatchConfig:
     """The configured matcher, searching position as well as heading."""
     return dataclasses.replace(config.mapping.occupancy.scan_match, search_xy=0.1)

@@ -33,11 +33,6 @@ from tests.mapping.support import image_order, make_matches, wall_points
 
 
 @pytest.fixture(scope="module")
-def head(config: Config) -> TrinocularHead:
-    return TrinocularHead.from_config(config.rig)
-
-
-@pytest.fixture(scope="module")
 def cfg(config: Config) -> WallModelConfig:
     return config.mapping.walls
 

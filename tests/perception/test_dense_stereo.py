@@ -29,11 +29,6 @@ MOTORCYCLE_BAD2_BOUND = 15.5
 
 
 @pytest.fixture(scope="module")
-def head(config: Config) -> TrinocularHead:
-    return TrinocularHead.from_config(config.rig)
-
-
-@pytest.fixture(scope="module")
 def stereo_cfg(config: Config) -> DenseStereoConfig:
     return config.perception.dense_stereo
 

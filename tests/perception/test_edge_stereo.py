@@ -22,11 +22,6 @@ from robot.perception.edge_stereo import EdgeMatches, EdgeStereo, match_frame
 from robot.perception.edges import detect_edges
 
 
-@pytest.fixture(scope="module")
-def head(config: Config) -> TrinocularHead:
-    return TrinocularHead.from_config(config.rig)
-
-
 def run(config: Config, head: TrinocularHead, scene: LineScene, seed: int = 0, **kw):
     """Render ``scene`` with the lens blur the detector assumes, and match it."""
     kw.setdefault("psf_sigma", config.perception.edges.psf_sigma)

@@ -14,11 +14,6 @@ from robot.perception.radial_map import RadialMap, RadialMapper, RayTable, compu
 
 
 @pytest.fixture(scope="module")
-def head(config: Config) -> TrinocularHead:
-    return TrinocularHead.from_config(config.rig)
-
-
-@pytest.fixture(scope="module")
 def rm_cfg(config: Config) -> RadialMapConfig:
     return config.perception.radial_map
 
