@@ -278,6 +278,8 @@ mapping:
     carve_radius: 0.05        # m around a well localised match
     carve_max_sigma: 0.1      # m
     carve_depth: 0.2          # m behind a well localised match (a wall's body)
+    confirm_views: 2          # views whose matches mark a cell before a doorway passage gives way to it
+    confirm_range: 3.0        # m: only matches this near confirm (heading error moves far ones)
     initial_size: 20.0        # m
     grow_margin: 5.0          # m
     max_size: 300.0           # m
@@ -371,13 +373,17 @@ planning:
     bump_radius: 0.2          # m
     backoff_distance: 0.15    # m
     backoff_speed: 0.08       # m/s
-    doorway_jamb_clearance: 0.1  # m from each jamb of a door the wall model found (its frame, its error)
+    doorway_jamb_clearance: 0.06 # m from each jamb of a found door or wall gap (at most 0.095 for a 90 cm door)
     doorway_depth: 0.4        # m either side of the door's line
+    doorway_leaf_snap: 0.15   # m: a segment ending this near a jamb may be the open leaf ...
+    doorway_leaf_deg: 30.0    # ... within this of the door's normal: the passage runs along it
     doorway_jamb_zone: 0.15   # m: the inflated marks of what stands at a jamb give way to the passage
     door_view_distance: 1.2   # m: a doorway with an unseen far side is looked at square-on from here
     door_view_probe: 0.5      # m: the patch beyond it that tells
     passable_track: false     # true: where the robot's centre has been stays passable (its way out of a room); off: led a lost robot into walls (willow)
-    track_memory: 15.0        # m: ... for the last 15 m of travel (older points are off by the drift since)
+    doorway_speed: 0.1        # m/s through a doorway (centimetres a side: more views per cm)
+    doorway_track: true       # its track through a doorway stays passable (the way back out of a room it entered)
+    track_memory: 15.0        # m: either track is the last 15 m of travel (older points are off by the drift since)
 
 headless:
   duration: 60.0

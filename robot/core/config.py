@@ -706,6 +706,16 @@ class FreeSpaceConfig:
     carve_depth: float = spec(ge=0.0, le=2.0)
     """... and also along their rays this far behind them (the surface's solid
     body: a wall's thickness), m."""
+    confirm_views: int = spec(ge=1, le=255)
+    """Views whose matches within ``confirm_range`` must mark a cell (and no
+    view see it free since) before it is a confirmed obstacle (CONFIRMED),
+    count: what a doorway passage of the planner gives way to only once
+    confirmed (one stray match does not shut a room; a real object is matched
+    in every view)."""
+    confirm_range: float = spec(gt=0.0, le=20.0)
+    """Only matches this near the camera confirm an obstacle, m: farther ones
+    move with the pose's heading error (1 degree is 5 cm at 3 m), more than a
+    doorway passage can spare."""
     initial_size: float = spec(gt=0.0, le=1000.0)
     """Side of the raster around the first view, m."""
     grow_margin: float = spec(gt=0.0, le=100.0)
@@ -961,10 +971,17 @@ class ExploreConfig:
     """Speed of backing off, m/s."""
     doorway_jamb_clearance: float = spec(ge=0.0, le=0.5)
     """Distance a doorway passage keeps from each jamb of a door the wall
-    model found, m (the jambs' position error; a door's extent found from its
-    frame's outer edges includes the frame)."""
+    model found (or of a doorway-wide gap between its wall segments), m: the
+    jambs' position error and an open leaf's thickness at the hinge. At most
+    (width - diameter - 2 ``margin``) / 2: above 9.5 cm a 90 cm doorway is
+    closed to a 65 cm robot."""
     doorway_depth: float = spec(ge=0.0, le=2.0)
     """Extent of a doorway passage either side of the door's line, m."""
+    doorway_leaf_snap: float = spec(ge=0.0, le=1.0)
+    """A segment with an end this near a jamb may be the open door's leaf, m."""
+    doorway_leaf_deg: float = spec(ge=0.0, le=60.0)
+    """... when within this of the door's normal, deg: the passage then runs on
+    along the leaf to its free end."""
     door_view_distance: float = spec(gt=0.0, le=5.0)
     """A doorway whose far side is still unseen is looked at square-on from
     this far in front of its centre, m."""
@@ -978,6 +995,14 @@ class ExploreConfig:
     passable_track: bool
     """Where the robot's centre has been stays passable for it (unless a
     bump or an obstacle grid blocks it): its way back out of a room."""
+    doorway_speed: float = spec(gt=0.0, le=2.0)
+    """Speed limit while the body reaches into a doorway's passage, m/s:
+    centimetres a side, so more views per centimetre, and a stop within a
+    centimetre."""
+    doorway_track: bool
+    """The robot's track through a doorway (between its jambs, within the
+    door's width of its line) stays passable for it (unless a bump or an
+    obstacle grid blocks it): its way back out of the room it came into."""
     track_memory: float = spec(gt=0.0, le=1000.0)
     """The track kept passable is the last this much of travel, m: older
     points are off by the pose's drift since (a way back through a wall)."""

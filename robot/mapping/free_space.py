@@ -61,8 +61,10 @@ was known, freed).
 The raster also keeps, for the planner, what has ever been seen (``SEEN``:
 free in some view, not eroded) and the solid evidence (``OBSTACLE``: the
 matches and the ribbons that close the view: walls alike in both images and
-gaps too narrow for the robot). Seen cells next to cells that are neither
-are the frontier to unexplored space.
+gaps too narrow for the robot; ``RIBBON`` too where only such a ribbon, no
+match, marked the cell; ``CONFIRMED`` where matches marked it in
+``confirm_views`` views). Seen cells next to cells that are neither are the
+frontier to unexplored space.
 """
 
 from __future__ import annotations
@@ -95,6 +97,16 @@ OBSTACLE = np.uint8(4)
 LOW = np.uint8(8)
 """Cell flag: a low obstacle seen in the floor band (kept out of the free space
 for good: the horizon rays pass over it)."""
+RIBBON = np.uint8(16)
+"""Cell flag, with OBSTACLE: the solid evidence there is only a view's closing
+ribbon (a plain stretch between two matches, taken as solid for safety), no
+match. Seen from inside a room, the ribbon between a doorway's jambs is the
+plain wall across the corridor: the planner's doorway passages let it give
+way (matches and low obstacles never do)."""
+CONFIRMED = np.uint8(32)
+"""Cell flag, with OBSTACLE: matches within ``confirm_range`` marked the cell
+in ``confirm_views`` views and no view has seen it free since (a stray match,
+or a far one off by the heading's error, is not confirmed)."""
 
 _SHIFT = 4
 """Fractional bits of the vertices given to cv2.fillPoly (1/16 cell)."""
@@ -118,7 +130,8 @@ class FreeSpace:
     polygon: NDArray[np.float64]
     """The current view's free-space polygon (N, 2), model frame, m (empty if none)."""
     cells: NDArray[np.uint8]
-    """(H, W) flags per cell: FREE | SEEN | OBSTACLE; row i along +y."""
+    """(H, W) flags per cell: FREE | SEEN | OBSTACLE | LOW | RIBBON | CONFIRMED;
+    row i along +y."""
     origin: tuple[float, float]
     """Model-frame position (x, y) of the lower-left corner of cell (0, 0), m."""
     resolution: float
@@ -445,6 +458,7 @@ class FreeSpaceMapper:
         """Forget the merged free space."""
         self._cells: NDArray[np.uint8] | None = None
         self._low_hits: NDArray[np.uint8] | None = None
+        self._match_hits: NDArray[np.uint8] | None = None
         self._low_pose: SE2 | None = None
         self._origin = (0.0, 0.0)
         self._last: SE2 | None = None
@@ -512,6 +526,7 @@ class FreeSpaceMapper:
             self._origin = (ox, oy)
             self._cells = np.zeros((h, w), dtype=np.uint8)
             self._low_hits = np.zeros((h, w), dtype=np.uint8)
+            self._match_hits = np.zeros((h, w), dtype=np.uint8)
             return
         h, w = self._cells.shape
         ox, oy = self._origin
@@ -535,13 +550,16 @@ class FreeSpaceMapper:
         above = min(above, max(0, limit - h - below))
         if left == rightw == below == above == 0:
             return
-        assert self._low_hits is not None
-        grown = np.zeros((h + below + above, w + left + rightw), dtype=np.uint8)
-        grown[below : below + h, left : left + w] = self._cells
-        self._cells = grown
-        hits = np.zeros_like(grown)
-        hits[below : below + h, left : left + w] = self._low_hits
-        self._low_hits = hits
+        assert self._low_hits is not None and self._match_hits is not None
+
+        def grow_(old: NDArray[np.uint8]) -> NDArray[np.uint8]:
+            out = np.zeros((h + below + above, w + left + rightw), dtype=np.uint8)
+            out[below : below + h, left : left + w] = old
+            return out
+
+        self._cells = grow_(self._cells)
+        self._low_hits = grow_(self._low_hits)
+        self._match_hits = grow_(self._match_hits)
         self._origin = (ox - left * res, oy - below * res)
 
     def _to_cells(self, pts: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -601,7 +619,9 @@ class FreeSpaceMapper:
             window[stale] &= ~FREE
             seen &= ~hidden
             free &= ~hidden
-        window[seen] = (window[seen] | SEEN) & ~OBSTACLE
+        window[seen] = (window[seen] | SEEN) & ~(OBSTACLE | RIBBON | CONFIRMED)
+        assert self._match_hits is not None
+        self._match_hits[i0:i1, j0:j1][seen] = 0
         window[free] |= FREE
         window[(window & LOW) > 0] &= ~FREE
         # The view's solid segments are obstacle evidence.
@@ -684,7 +704,8 @@ class FreeSpaceMapper:
         return hidden, stale
 
     def _obstacle_line(self, a: NDArray[np.int32], b: NDArray[np.int32]) -> None:
-        """Set OBSTACLE along a segment (fixed-point cell coordinates), keeping other flags."""
+        """Set OBSTACLE along a closing ribbon (fixed-point cell coordinates),
+        keeping other flags: RIBBON too where no match marked the cell."""
         assert self._cells is not None
         h, w = self._cells.shape
         x0, y0 = int(min(a[0], b[0])) >> _SHIFT, int(min(a[1], b[1])) >> _SHIFT
@@ -699,7 +720,9 @@ class FreeSpaceMapper:
         cv2.line(mask, (int(pa[0]), int(pa[1])), (int(pb[0]), int(pb[1])), 1, 2, cv2.LINE_8, _SHIFT)
         window = self._cells[i0:i1, j0:j1]
         hit = mask.astype(bool)
+        fresh = hit & ((window & OBSTACLE) == 0)
         window[hit] = (window[hit] | OBSTACLE) & ~FREE
+        window[fresh] |= RIBBON
 
     def _new_low_view(self, pose: SE2) -> bool:
         """Low obstacles count once per viewpoint: the same view repeats its
@@ -776,13 +799,23 @@ class FreeSpaceMapper:
         ci = np.rint(c[:, 1]).astype(np.int64)[:, None] + di[None, :]
         cj = np.rint(c[:, 0]).astype(np.int64)[:, None] + dj[None, :]
         inside = (ci >= 0) & (ci < h) & (cj >= 0) & (cj < w)
+        ref = self.head.reference.mount
+        rng = np.hypot(matches.points[good, 0] - ref.x, matches.points[good, 1] - ref.y)
+        near = np.broadcast_to((rng <= cfg.confirm_range)[:, None], inside.shape)[inside]
         ci, cj = ci[inside], cj[inside]
-        self._cells[ci, cj] = (self._cells[ci, cj] & ~FREE) | OBSTACLE
+        self._cells[ci, cj] = (self._cells[ci, cj] & ~(FREE | RIBBON)) | OBSTACLE
+        assert self._match_hits is not None
+        # Near matches confirm, once per view however many cover a cell (far
+        # ones move with the heading's error: 1 degree is 5 cm at 3 m).
+        flat = np.unique(ci[near] * w + cj[near])
+        hits = self._match_hits.reshape(-1)
+        hits[flat] = np.minimum(hits[flat], 254) + 1
+        sure = flat[hits[flat] >= cfg.confirm_views]
+        self._cells.reshape(-1)[sure] |= CONFIRMED
         if cfg.carve_depth <= 0.0:
             return
         # Behind a seen surface lies its solid body, not free space (what an
         # earlier view from a less well known pose may have put there).
-        ref = self.head.reference.mount
         cam = pose.apply(np.array([[ref.x, ref.y]]))[0]
         ray = pts - cam
         unit = ray / np.maximum(np.linalg.norm(ray, axis=1), 1e-9)[:, None]
@@ -807,7 +840,9 @@ class FreeSpaceMapper:
         # Cells entirely inside the footprint: their far corner within the radius.
         far = np.hypot(np.abs(jj - c[0]) + 0.5, np.abs(ii - c[1]) + 0.5) <= r
         window = self._cells[i0:i1, j0:j1]
-        window[far] = (window[far] | FREE | SEEN) & ~(OBSTACLE | LOW)
+        window[far] = (window[far] | FREE | SEEN) & ~(OBSTACLE | LOW | RIBBON | CONFIRMED)
+        assert self._match_hits is not None
+        self._match_hits[i0:i1, j0:j1][far] = 0
 
     def _message(self, pose: SE2) -> FreeSpace:
         assert self._cells is not None

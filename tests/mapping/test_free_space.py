@@ -13,8 +13,11 @@ from robot.core.camera import Rig
 from robot.core.config import Config, FreeSpaceConfig
 from robot.core.geometry import SE2, points_in_polygon
 from robot.mapping.free_space import (
+    CONFIRMED,
     FREE,
     LOW,
+    OBSTACLE,
+    RIBBON,
     SEEN,
     FreeSpace,
     FreeSpaceMapper,
@@ -147,6 +150,56 @@ def test_matches_seen_again_carve_the_free_space(head, cfg) -> None:
     cell = np.floor((np.array([2.0, 0.1]) - np.array(out.origin)) / out.resolution).astype(int)
     assert not out.free[cell[1], cell[0]]
     assert out.obstacle[cell[1], cell[0]]
+
+
+def _flags_at(out: FreeSpace, xy: tuple[float, float]) -> int:
+    j, i = np.floor((np.array(xy) - np.array(out.origin)) / out.resolution).astype(int)
+    return int(out.cells[i, j])
+
+
+def test_an_obstacle_is_confirmed_by_a_second_view_until_seen_free(head, cfg) -> None:
+    """One view's matches mark a cell solid; a second view's confirm it. A view
+    that sees the cell free clears the mark and its count: one more stray
+    view after that is not confirmed again. Matches beyond ``confirm_range``
+    mark but never confirm."""
+    assert cfg.confirm_views == 2
+    mapper = FreeSpaceMapper(cfg, head, body_radius=0.325)
+    pillar = make_matches(head, np.array([[2.0, 0.1], [2.0, -0.1]]))
+    mapper.update(make_matches(head, wall_ahead(5.0)), SE2(), 0.0)
+    once = _flags_at(mapper.update(pillar, SE2(), 0.1), (2.0, 0.1))
+    assert once & OBSTACLE and not once & (CONFIRMED | RIBBON | FREE)
+    twice = _flags_at(mapper.update(pillar, SE2(), 0.2), (2.0, 0.1))
+    assert twice & OBSTACLE and twice & CONFIRMED
+    cleared = _flags_at(mapper.update(make_matches(head, wall_ahead(5.0)), SE2(), 0.3), (2.0, 0.1))
+    assert not cleared & (OBSTACLE | CONFIRMED)
+    again = _flags_at(mapper.update(pillar, SE2(), 0.4), (2.0, 0.1))
+    assert again & OBSTACLE and not again & CONFIRMED
+    # Beyond confirm_range (the heading's error moves it): marked, never confirmed.
+    far = make_matches(head, np.array([[4.0, 0.1], [4.0, -0.1]]))
+    for k in range(3):
+        out = mapper.update(far, SE2(), 0.5 + 0.1 * k)
+    assert cfg.confirm_range < 4.0 - head.reference.mount.x
+    flags = _flags_at(out, (4.0, 0.1))
+    assert flags & OBSTACLE and not flags & CONFIRMED
+
+
+def test_a_closing_ribbon_is_marked_as_only_a_ribbon(head, cfg) -> None:
+    """A wall of two matches 1.2 m apart, alike in both images: the ribbon
+    between them closes the view (OBSTACLE) and nothing but the ribbon marks
+    its middle (RIBBON); the matches' own cells are matches' marks."""
+    mapper = FreeSpaceMapper(cfg, head, body_radius=0.325)
+    wall = np.array([[3.0, 0.6], [3.0, -0.6]])
+    out = mapper.update(make_matches(head, wall, ribbon_similarity=0.95), SE2(), 0.0)
+    view = view_polygon(make_matches(head, wall, ribbon_similarity=0.95), head, cfg, 0.8)
+    assert view is not None and view.solid.shape[0] >= 1
+    middle = [
+        _flags_at(out, (x, 0.0))
+        for x in np.arange(2.9, 3.1, 0.01)
+        if _flags_at(out, (x, 0.0)) & OBSTACLE
+    ]
+    assert middle and all(f & RIBBON for f in middle)
+    end = _flags_at(out, (3.0, 0.6))
+    assert end & OBSTACLE and not end & RIBBON
 
 
 def test_low_obstacles_from_the_floor_band(config: Config, head, cfg) -> None:
