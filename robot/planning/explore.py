@@ -11,7 +11,8 @@ the building, and stop when nothing new is reachable.
 Each plan (:meth:`ExplorePlanner.update` in mode ``plan``):
 
 1. Clearance: the merged free space (plus the passages through the doors
-   the wall model found, minus cells an obstacle grid marks occupied and
+   the wall model found and the doorway-wide gaps between its wall segments
+   (:func:`wall_gaps`), minus cells an obstacle grid marks occupied and
    places the robot bumped into) gives each cell its distance to the nearest
    non-free cell; the robot's centre may go where that distance reaches its
    radius plus ``margin``. A doorway passage spans the door between its
@@ -82,7 +83,7 @@ from robot.core.config import ExploreConfig, LimitsConfig
 from robot.core.errors import check_stage_time
 from robot.core.geometry import SE2, wrap_angle
 from robot.core.messages import VelocityCommand
-from robot.mapping.free_space import LOW, OBSTACLE, SEEN, FreeSpace
+from robot.mapping.free_space import CONFIRMED, LOW, SEEN, FreeSpace
 from robot.planning import raster
 
 
@@ -232,6 +233,7 @@ class ExplorePlanner:
         self._state = _State()
         self._closed = np.zeros((0, 2, 2))
         self._doorways = np.zeros((0, 2, 2))
+        self._leaves = np.zeros((0, 2, 2))
 
     def reset(self) -> None:
         """Start over (a new exploration)."""
@@ -249,18 +251,22 @@ class ExplorePlanner:
         ready: bool = True,
         closed: NDArray[np.float64] | None = None,
         doorways: NDArray[np.float64] | None = None,
+        leaves: NDArray[np.float64] | None = None,
     ) -> ExploreStep:
         """The velocity to request now, and what the planner is doing.
 
         ``closed`` (K, 2, 2): segments known to be solid (the wall model's
         walls and closed doors); no frontier lies across them. ``doorways``
         (D, 2, 2): jamb-to-jamb segments of doors that may be open (see
-        :meth:`_passages`).
+        :meth:`_passages`). ``leaves`` (L, 2, 2): segments that may be an
+        open door's leaf standing at a jamb (the wall model's other segments):
+        they bound a doorway's passage beyond its line (:func:`passage_box`).
         """
         check_stage_time("ExplorePlanner.update", t)
         st = self._state
         self._closed = _segments("closed", closed)
         self._doorways = _segments("doorways", doorways)
+        self._leaves = _segments("leaves", leaves)
         self._plans = 0
         if st.t0 is None:
             st.t0 = t
@@ -315,7 +321,7 @@ class ExplorePlanner:
 
     def _record_track(self, pose: SE2, spacing: float) -> None:
         st = self._state
-        if not self.cfg.passable_track:
+        if not (self.cfg.passable_track or self.cfg.doorway_track):
             return
         here = pose.translation
         if not st.track:
@@ -492,6 +498,8 @@ class ExplorePlanner:
             st.target_heading = heading
             return self._step(VelocityCommand.stop(), "turning towards the free space ahead")
         v = min(self.v_max, 0.9 * math.sqrt(2.0 * self.a_max * dist))
+        if self._in_doorway(here):
+            v = min(v, cfg.doorway_speed)  # centimetres a side: more views per cm
         v *= max(0.0, math.cos(min(0.5 * math.pi, 2.0 * abs(err))))
         w = max(-self.w_max, min(self.w_max, cfg.turn_gain * err))
         return self._step(VelocityCommand(v, w), st.status)
@@ -651,15 +659,33 @@ class ExplorePlanner:
         The robot's centre may be near the merged free space and the doorway
         passages, less what the obstacle grids and the bumps block. Its own
         track counts as clear enough for its centre: it has been there. Marks
-        a later view puts on it (a jamb's inflated foot, a ribbon across a
-        doorway seen from inside the room) would otherwise shut it in.
+        a later view puts on it (a jamb's inflated foot, an open leaf's marks,
+        a ribbon across a doorway seen from inside the room) would otherwise
+        shut it in. With ``passable_track`` all of its recent track, with
+        ``doorway_track`` the track through the doorways (within a door's
+        width and the robot's clearance of its line: where it came into a
+        room is its way out) where no confirmed match or low obstacle has
+        been seen within the robot's reach since.
         """
         blocked = self._blocked(free, obstacles, i0, i1, j0, j1)
         usable = (free.free[i0:i1, j0:j1] | self._passages(free, i0, i1, j0, j1)) & ~blocked
         clear = raster.clearance(usable, free.resolution)
         track = self._track_cells(free, i0, i1, j0, j1) & ~blocked
+        if not self.cfg.passable_track and np.any(track):
+            # Through a doorway, unless a confirmed match or a low obstacle has
+            # been seen within the robot's reach of it since (someone standing
+            # in the doorway).
+            track &= self._door_zones(free, i0, i1, j0, j1)
+            sure = (free.cells[i0:i1, j0:j1] & (LOW | CONFIRMED)) > 0
+            if np.any(track) and np.any(sure):
+                # The marks are inflated past what was seen (5 cm or more):
+                # the body may come within the margin of their edge.
+                reach = raster.clearance(~sure, free.resolution)
+                track &= reach >= self.radius - self.cfg.margin
         if np.any(track):
-            clear[track] = np.maximum(clear[track], np.float32(self.radius + self.cfg.margin))
+            # Just above the need (float32 would round it below).
+            need = np.float32(self.radius + self.cfg.margin + 1e-4)
+            clear[track] = np.maximum(clear[track], need)
         return clear
 
     def _track_cells(
@@ -685,6 +711,57 @@ class ExplorePlanner:
             cv2.polylines(out, lines, False, 1, 3, cv2.LINE_8, 4)
         return out.astype(bool)
 
+    def _door_reach(self, width: float) -> float:
+        """How far either side of a doorway's line its zone reaches, m: an
+        open leaf's length (the door's width) and then until free space with
+        room for the robot (twice the clearance it needs)."""
+        return width + 2.0 * (self.radius + self.cfg.margin) + self.cfg.doorway_jamb_zone
+
+    def _in_doorway(self, p: NDArray[np.float64]) -> bool:
+        """Whether the robot's body at ``p`` (model frame) reaches into a
+        doorway's passage (between the jambs, ``doorway_depth`` plus the body
+        radius of the door's line)."""
+        for a, b in self._doorways:
+            width = float(np.linalg.norm(b - a))
+            if width <= 0.0:
+                continue
+            u = (b - a) / width
+            d = p - a
+            along = float(d @ u)
+            across = abs(float(d[0] * -u[1] + d[1] * u[0]))
+            if 0.0 <= along <= width and across <= self.cfg.doorway_depth + self.radius:
+                return True
+        return False
+
+    def _door_zones(self, free: FreeSpace, i0: int, i1: int, j0: int, j1: int) -> NDArray[np.bool_]:
+        """Cells of the window [i0:i1, j0:j1] between a doorway's jambs and
+        within its width (an open leaf's length) plus twice the robot's
+        clearance of its line, either side."""
+        out = np.zeros((i1 - i0, j1 - j0), dtype=bool)
+        res = free.resolution
+        for a, b in self._doorways:
+            width = float(np.linalg.norm(b - a))
+            if width <= 0.0:
+                continue
+            u = (b - a) / width
+            n = np.array([-u[1], u[0]])
+            reach = self._door_reach(width)
+            corners = np.array([a + reach * n, a - reach * n, b + reach * n, b - reach * n])
+            lo = np.floor((corners.min(axis=0) - free.origin) / res).astype(int)
+            hi = np.ceil((corners.max(axis=0) - free.origin) / res).astype(int) + 1
+            bj0, bi0 = max(lo[0], j0), max(lo[1], i0)
+            bj1, bi1 = min(hi[0], j1), min(hi[1], i1)
+            if bj1 <= bj0 or bi1 <= bi0:
+                continue
+            jj, ii = np.meshgrid(np.arange(bj0, bj1), np.arange(bi0, bi1))
+            dx = free.origin[0] + (jj + 0.5) * res - a[0]
+            dy = free.origin[1] + (ii + 0.5) * res - a[1]
+            along = dx * u[0] + dy * u[1]
+            across = np.abs(dx * n[0] + dy * n[1])
+            win = np.s_[bi0 - i0 : bi1 - i0, bj0 - j0 : bj1 - j0]
+            out[win] |= (along >= 0.0) & (along <= width) & (across <= reach)
+        return out
+
     def _passages(self, free: FreeSpace, i0: int, i1: int, j0: int, j1: int) -> NDArray[np.bool_]:
         """Doorway passages in the window [i0:i1, j0:j1] of ``free``'s raster.
 
@@ -698,8 +775,10 @@ class ExplorePlanner:
         of its sides the free space's solid marks are the jambs' inflated
         ones and give way (and the jambs' feet, never inside a view, count
         as seen); elsewhere a cell is passable when it was seen free and is
-        not marked solid. A closed door gives no passage: nothing behind it
-        was seen free.
+        not a low obstacle or a confirmed match (CONFIRMED: a stray match
+        does not shut a room; a closing ribbon across the opening, seen from
+        the room, is the plain wall beyond). A closed door gives no passage:
+        nothing behind it was seen free.
         """
         out = np.zeros((i1 - i0, j1 - j0), dtype=bool)
         doors = self._doorways
@@ -707,19 +786,21 @@ class ExplorePlanner:
             return out
         cfg = self.cfg
         res = free.resolution
-        jc, depth, zone = cfg.doorway_jamb_clearance, cfg.doorway_depth, cfg.doorway_jamb_zone
+        zone = cfg.doorway_jamb_zone
         cells = free.cells[i0:i1, j0:j1]
         seen = (cells & SEEN) > 0
-        solid = (cells & (OBSTACLE | LOW)) > 0
+        # A closing ribbon across the opening (the plain wall beyond it, seen
+        # from the room) and a stray match give way; confirmed matches and
+        # low obstacles do not.
+        solid = (cells & (LOW | CONFIRMED)) > 0
         for a, b in doors:
-            u = b - a
-            width = float(np.linalg.norm(u))
-            if width <= 2.0 * jc:
+            box = passage_box(a, b, self._leaves, cfg)
+            if box is None:
                 continue
-            u = u / width
-            n = np.array([-u[1], u[0]])
+            u, n, lo_along, hi_along, back, front = box
             corners = np.array(
-                [a + s * n for s in (-depth, depth)] + [b + s * n for s in (-depth, depth)]
+                [a + lo_along * u + s * n for s in (-back, front)]
+                + [a + hi_along * u + s * n for s in (-back, front)]
             )
             lo = np.floor((corners.min(axis=0) - free.origin) / res).astype(int)
             hi = np.ceil((corners.max(axis=0) - free.origin) / res).astype(int) + 1
@@ -731,9 +812,11 @@ class ExplorePlanner:
             dx = free.origin[0] + (jj + 0.5) * res - a[0]
             dy = free.origin[1] + (ii + 0.5) * res - a[1]
             along = dx * u[0] + dy * u[1]
-            across = np.abs(dx * n[0] + dy * n[1])
-            inside = (along >= jc) & (along <= width - jc) & (across <= depth)
-            side = np.minimum(along - jc, width - jc - along) <= zone
+            normal = dx * n[0] + dy * n[1]
+            across = np.abs(normal)
+            inside = (along >= lo_along) & (along <= hi_along) & (normal >= -back)
+            inside &= normal <= front
+            side = np.minimum(along - lo_along, hi_along - along) <= zone
             foot = side & (across <= zone)
             win = np.s_[bi0 - i0 : bi1 - i0, bj0 - j0 : bj1 - j0]
             ok = inside & (seen[win] | foot) & (~solid[win] | side)
@@ -1121,3 +1204,108 @@ def _nearest_frontier(
         zero = np.zeros(frontier.shape, np.intp)
         return dist, np.zeros(frontier.shape, np.int64), (zero, zero)
     return dist, pixel_cluster[np.clip(nearest, 0, fi.shape[0])], (fi[k], fj[k])
+
+
+def passage_box(
+    a: NDArray[np.float64],
+    b: NDArray[np.float64],
+    leaves: NDArray[np.float64],
+    cfg: ExploreConfig,
+) -> tuple[NDArray[np.float64], NDArray[np.float64], float, float, float, float] | None:
+    """The passage of the doorway from jamb ``a`` to jamb ``b`` (model frame, m).
+
+    Returns (u, n, lo, hi, back, front): the door's direction ``u`` and left
+    normal ``n``, the passage's extent along ``u`` from ``a`` (``lo`` to
+    ``hi``) and along ``n`` (``-back`` to ``front``); None when no robot
+    passage is left. By default ``doorway_jamb_clearance`` from each jamb and
+    ``doorway_depth`` either side of the line. An open leaf standing at a
+    jamb (a segment of ``leaves`` (L, 2, 2) with an end within
+    ``doorway_leaf_snap`` of it, within ``doorway_leaf_deg`` of the normal,
+    longer than ``doorway_depth`` and not longer than the doorway is wide)
+    is as well localised as the jamb: the
+    passage runs on along it to its free end (a 90 cm leaf sticks out 90 cm,
+    and the free space's margins off its inflated marks would close the
+    doorway from that side), and keeps the jamb clearance from the leaf
+    wherever the leaf leans into the opening.
+    """
+    width = float(np.linalg.norm(b - a))
+    jc = cfg.doorway_jamb_clearance
+    if width <= 2.0 * jc:
+        return None
+    u = (b - a) / width
+    n = np.array([-u[1], u[0]])
+    lo, hi = jc, width - jc
+    back = front = cfg.doorway_depth
+    slope = math.tan(math.radians(cfg.doorway_leaf_deg))
+    for p, q in leaves:
+        for jamb, at_a in ((a, True), (b, False)):
+            dp, dq = float(np.linalg.norm(p - jamb)), float(np.linalg.norm(q - jamb))
+            if min(dp, dq) > cfg.doorway_leaf_snap:
+                continue
+            near, far = (p, q) if dp <= dq else (q, p)
+            d = far - near
+            dn = float(d @ n)
+            if abs(dn) <= cfg.doorway_depth or abs(float(d @ u)) > slope * abs(dn):
+                continue
+            if float(np.linalg.norm(d)) > width + cfg.doorway_leaf_snap:
+                continue  # longer than the door is wide: no leaf of it
+            reach = float((far - a) @ n)
+            if reach > 0.0:
+                front = max(front, reach + cfg.doorway_jamb_zone)
+            else:
+                back = max(back, -reach + cfg.doorway_jamb_zone)
+            ends = ((p - a) @ u, (q - a) @ u)
+            if at_a:
+                lo = max(lo, float(max(ends)) + jc)
+            else:
+                hi = min(hi, float(min(ends)) - jc)
+    if hi <= lo:
+        return None
+    return u, n, lo, hi, back, front
+
+
+def wall_gaps(
+    start: NDArray[np.float64],
+    end: NDArray[np.float64],
+    spine: NDArray[np.intp],
+    min_width: float,
+    max_width: float,
+) -> NDArray[np.float64]:
+    """Doorway-wide gaps between neighbouring segments of the same spine.
+
+    ``start``, ``end`` (K, 2) are the wall model's wall (and door) segments,
+    ``spine`` (K,) the spine each lies on (-1: none). Consecutive segments
+    along a spine whose facing ends lie ``min_width`` to ``max_width`` apart
+    enclose an opening in that wall: a doorway by its geometry, whatever its
+    look (a door the appearance rules missed, its leaf seen edge-on). The
+    wall ends are its jambs. Returns (G, 2, 2) jamb to jamb, by spine and
+    along it.
+    """
+    out: list[NDArray[np.float64]] = []
+    for s in np.unique(spine[spine >= 0]):
+        sel = np.flatnonzero(spine == s)
+        if sel.shape[0] < 2:
+            continue
+        a, b = start[sel], end[sel]
+        d = b - a
+        length = np.linalg.norm(d, axis=1)
+        u = d[int(np.argmax(length))] / max(float(length.max()), 1e-9)
+        if u[0] < 0.0 or (u[0] == 0.0 and u[1] < 0.0):
+            u = -u  # gaps in a fixed order: by x (then y) along the spine
+        pa, pb = a @ u, b @ u
+        lo = np.where(pa <= pb, pa, pb)
+        hi = np.where(pa <= pb, pb, pa)
+        lo_pt = np.where((pa <= pb)[:, None], a, b)
+        hi_pt = np.where((pa <= pb)[:, None], b, a)
+        order = np.argsort(lo, kind="stable")
+        reach = -np.inf
+        reach_pt = None
+        for k in order:
+            if reach_pt is not None and lo[k] > reach:
+                gap = lo_pt[k] - reach_pt
+                w = float(np.linalg.norm(gap))
+                if min_width <= w <= max_width:
+                    out.append(np.stack([reach_pt, lo_pt[k]]))
+            if hi[k] > reach:
+                reach, reach_pt = float(hi[k]), hi_pt[k]
+    return np.array(out, dtype=np.float64).reshape(-1, 2, 2)

@@ -27,7 +27,13 @@ from robot.mapping.walls import CLOSED_DOOR, DOOR, OPEN_DOOR, WALL, WallMapper, 
 from robot.perception.dense_stereo import DenseStereo, DisparityImage
 from robot.perception.edge_stereo import EdgeMatches, EdgeStereo
 from robot.perception.radial_map import RadialMap, RadialMapper
-from robot.planning.explore import ExplorePlanner, ExploreStep, FramedGrid, OccupiedCells
+from robot.planning.explore import (
+    ExplorePlanner,
+    ExploreStep,
+    FramedGrid,
+    OccupiedCells,
+    wall_gaps,
+)
 from robot.runtime.pipeline import PipelineStage
 from robot.runtime.tasks import TaskInputs, TaskOutput
 
@@ -236,8 +242,10 @@ class ExploreTask:
 
     Reads the 'walls' layer (the robot's pose in the model frame: its
     correction applied to the current odometry; its walls and closed doors
-    close the frontiers, its other doors give doorway passages), the
-    'free_space' layer and, when present, the
+    close the frontiers, its other doors and the doorway-wide gaps between
+    the segments of a spine (``door_widths``: least and greatest width, m)
+    give doorway passages, which run on along an open leaf among its
+    segments), the 'free_space' layer and, when present, the
     'grid' layer (its occupied cells are obstacles the planner respects,
     brought from the odometry frame into the model frame by the current
     correction). Without the edge layers it holds the robot still.
@@ -245,8 +253,11 @@ class ExploreTask:
 
     name = "explore"
 
-    def __init__(self, planner: ExplorePlanner) -> None:
+    def __init__(
+        self, planner: ExplorePlanner, door_widths: tuple[float, float] = (0.6, 1.4)
+    ) -> None:
         self.planner = planner
+        self.door_widths = door_widths
         self.last: ExploreStep | None = None
         """The planner's newest step (goal, path, frontiers) for display."""
 
@@ -266,14 +277,26 @@ class ExploreTask:
                 else grid.correction.inverse()
             )
             obstacles.append(FramedGrid(grid.occupied, grid.origin, grid.resolution, to_model))
-        closed = doorways = None
+        closed = doorways = leaves = None
         if isinstance(walls, WallModel):
+            # Any segment may be an open leaf at a jamb (the planner checks).
+            leaves = np.stack([walls.segment_start, walls.segment_end], axis=1)
             solid = np.isin(walls.segment_kind, (WALL, CLOSED_DOOR))
             closed = np.stack([walls.segment_start[solid], walls.segment_end[solid]], axis=1)
             maybe_open = np.isin(walls.segment_kind, (OPEN_DOOR, DOOR))
             doorways = np.stack(
                 [walls.segment_start[maybe_open], walls.segment_end[maybe_open]], axis=1
             )
+            # Doorway-wide gaps between the segments of a spine are doorways
+            # by their geometry, found or not by the door rules.
+            on = walls.segment_spine >= 0
+            gaps = wall_gaps(
+                walls.segment_start[on],
+                walls.segment_end[on],
+                walls.segment_spine[on],
+                *self.door_widths,
+            )
+            doorways = np.concatenate([doorways, gaps])
         step = self.planner.update(
             inputs.t,
             pose,
@@ -283,6 +306,7 @@ class ExploreTask:
             ready=isinstance(walls, WallModel) and walls.main_direction is not None,
             closed=closed,
             doorways=doorways,
+            leaves=leaves,
         )
         self.last = step
         return TaskOutput(step.command, step.status, step.done, display=step)
@@ -291,4 +315,5 @@ class ExploreTask:
 def explore_task(config: Config, rng: np.random.Generator) -> ExploreTask:
     """A fresh exploration task (the planner's random choices drawn from ``rng``)."""
     planner = ExplorePlanner(config.planning.explore, config.limits, config.body.radius, rng)
-    return ExploreTask(planner)
+    walls = config.mapping.walls
+    return ExploreTask(planner, (walls.door_min_width, walls.door_max_width))

@@ -13,9 +13,9 @@ import pytest
 
 from robot.core.config import Config
 from robot.core.geometry import SE2
-from robot.mapping.free_space import FREE, LOW, OBSTACLE, SEEN, FreeSpace
+from robot.mapping.free_space import CONFIRMED, FREE, LOW, OBSTACLE, RIBBON, SEEN, FreeSpace
 from robot.planning import raster
-from robot.planning.explore import ExplorePlanner, ExploreStep
+from robot.planning.explore import ExplorePlanner, ExploreStep, passage_box, wall_gaps
 
 RES = 0.05
 RADIUS = 0.325
@@ -404,27 +404,82 @@ def doorway_scene(blocked_middle: bool = False) -> FreeSpace:
 
 # The door as the wall model finds it: its frame's outer edges, 6 cm beyond the jambs.
 DOORWAY = np.array([[[6.94, 3.0], [7.96, 3.0]]])
+# The same doorway as a gap between two wall segments: jamb to jamb, 0.9 m.
+GAP = np.array([[[7.0, 3.0], [7.9, 3.0]]])
 
 
 @pytest.mark.parametrize(
     ("doorways", "blocked", "enters"),
-    [(None, False, False), (DOORWAY, False, True), (DOORWAY, True, False)],
+    [
+        (None, False, False),
+        (DOORWAY, False, True),
+        (DOORWAY, True, False),
+        (GAP, False, True),
+        (GAP, True, False),
+    ],
 )
 def test_passes_a_doorway_the_wall_model_found(
     config: Config, doorways: np.ndarray | None, blocked: bool, enters: bool
 ) -> None:
     """Through the free space's narrow neck only where the wall model found the
-    door (its jambs known to a few cm), never nearer a jamb than the body
-    radius, and not past a box standing in the doorway."""
+    door (its jambs known to a few cm) or a doorway-wide gap between its wall
+    segments (jamb to jamb: 0.9 m, which ``doorway_jamb_clearance`` must
+    leave wide enough), never nearer a jamb than the body radius, slowly
+    (``doorway_speed``) while its body reaches into the passage, and not past
+    a box standing in the doorway."""
     planner = no_scan_planner(config)
     drive = Drive(planner, SE2(6.0, 2.0, 0.0), doorway_scene(blocked))
     jambs = np.array([[x, y] for x in (7.0, 7.9) for y in (3.0, 3.1)])
     deepest = drive.pose.y
+    cfg = config.planning.explore
     for _ in range(2400):
-        drive.step(doorways=doorways)
+        before = drive.pose
+        out = drive.step(doorways=doorways)
         deepest = max(deepest, drive.pose.y)
         gap = np.linalg.norm(jambs - drive.pose.translation, axis=1).min()
         assert gap >= RADIUS, f"{gap:.3f} m from a jamb at {drive.pose}"
+        reaches_in = abs(before.y - 3.0) < cfg.doorway_depth + RADIUS and 7.0 <= before.x <= 7.9
+        if doorways is not None and reaches_in:
+            # Slowly while the body reaches into the passage.
+            assert out.command.v <= cfg.doorway_speed + 1e-9, (before, out.command)
+        if deepest > 4.0:
+            break
+    assert (deepest > 4.0) == enters, f"deepest y {deepest:.2f}"
+
+
+def _mark(fs: FreeSpace, mask: np.ndarray, flags: int) -> FreeSpace:
+    cells = fs.cells.copy()
+    cells[mask] = (cells[mask] & ~FREE) | flags
+    return dataclasses.replace(fs, cells=cells)
+
+
+@pytest.mark.parametrize(
+    ("what", "enters"),
+    [("stray match", True), ("ribbon", True), ("confirmed match", False)],
+)
+def test_a_doorway_passage_gives_way_only_to_what_is_not_confirmed(
+    config: Config, what: str, enters: bool
+) -> None:
+    """In the doorway, a cell one view's match marked (OBSTACLE alone) and a
+    closing ribbon across the opening (the plain wall beyond, seen from the
+    room: OBSTACLE | RIBBON) do not shut the room; matches confirmed by a
+    second view (CONFIRMED) do."""
+    shape = doorway_scene().cells.shape
+    if what == "ribbon":
+        mask = np.zeros(shape, dtype=bool)
+        mask[61, 140:158] = True
+        fs = _mark(doorway_scene(), mask, OBSTACLE | RIBBON)
+    else:
+        mask = disc(shape, (7.3, 3.05), 0.05)
+        assert mask.sum() >= 2
+        flags = OBSTACLE | (CONFIRMED if what == "confirmed match" else 0)
+        fs = _mark(doorway_scene(), mask, flags)
+    planner = no_scan_planner(config)
+    drive = Drive(planner, SE2(6.0, 2.0, 0.0), fs)
+    deepest = drive.pose.y
+    for _ in range(2400):
+        drive.step(doorways=GAP)
+        deepest = max(deepest, drive.pose.y)
         if deepest > 4.0:
             break
     assert (deepest > 4.0) == enters, f"deepest y {deepest:.2f}"
@@ -508,3 +563,159 @@ def test_its_own_track_is_its_way_back_out(
         if lowest < 2.5:
             break
     assert (lowest < 2.5) == leaves, f"lowest y {lowest:.2f}, {sorted(statuses)}"
+
+
+def test_wall_gaps_are_the_doorway_wide_openings_along_a_spine() -> None:
+    """Segments of one spine in any order and direction: the 0.9 m opening
+    between two of them is a doorway, jamb to jamb; a 0.3 m crack and a 2 m
+    junction are not; overlapping segments leave no gap; segments of different
+    spines are never paired."""
+    seg = np.array(
+        [
+            [[5.0, 0.0], [2.9, 0.0]],  # spine 0, reversed
+            [[0.0, 0.0], [2.0, 0.0]],  # spine 0: 0.9 m to the one above
+            [[5.3, 0.0], [6.0, 0.0]],  # spine 0: 0.3 m crack
+            [[8.0, 0.0], [9.0, 0.0]],  # spine 0: 2.0 m junction
+            [[8.5, 0.0], [9.5, 0.0]],  # spine 0: overlaps the previous one
+            [[10.4, 0.0], [11.0, 0.0]],  # spine 0: 0.9 m after the overlap's end
+            [[0.0, 3.0], [2.0, 3.0]],  # spine 1
+            [[2.5, 2.0], [2.5, 1.0]],  # spine 2, alone
+        ]
+    )
+    spine = np.array([0, 0, 0, 0, 0, 0, 1, 2])
+    gaps = wall_gaps(seg[:, 0], seg[:, 1], spine, 0.6, 1.4)
+    assert gaps.shape == (2, 2, 2)
+    np.testing.assert_allclose(gaps[0], [[2.0, 0.0], [2.9, 0.0]])
+    np.testing.assert_allclose(gaps[1], [[9.5, 0.0], [10.4, 0.0]])
+    none = wall_gaps(np.zeros((0, 2)), np.zeros((0, 2)), np.zeros(0, np.intp), 0.6, 1.4)
+    assert none.shape == (0, 2, 2)
+
+
+def test_wall_gaps_follow_a_slanted_spine() -> None:
+    """A spine at 30 degrees: the gap is measured along it."""
+    u = np.array([math.cos(math.radians(30)), math.sin(math.radians(30))])
+    a0, a1 = 0.0 * u, 2.0 * u
+    b0, b1 = 3.0 * u, 5.0 * u
+    gaps = wall_gaps(np.stack([b0, a0]), np.stack([b1, a1]), np.array([4, 4]), 0.6, 1.4)
+    np.testing.assert_allclose(gaps, [[2.0 * u, 3.0 * u]], atol=1e-12)
+
+
+def _leaf_cells(shape: tuple[int, int], x: float, y0: float, y1: float, r: float) -> np.ndarray:
+    """Cells within ``r`` of the segment x = ``x``, y0..y1."""
+    yy, xx = (np.mgrid[0 : shape[0], 0 : shape[1]] + 0.5) * RES
+    dy = np.clip(yy, y0, y1) - yy
+    return np.hypot(xx - x, dy) <= r
+
+
+LEAF = np.array([[[7.01, 3.1], [7.01, 4.0]]])  # the open leaf at the west jamb, into the room
+
+
+def test_passage_box_runs_on_along_an_open_leaf(config: Config) -> None:
+    """The default passage keeps the jamb clearance and the default depth; a
+    leaf standing at a jamb stretches it to the leaf's free end on its side
+    and narrows it where the leaf leans into the opening; a segment along the
+    wall, away from the jambs or longer than the doorway is wide (a ribbon
+    across the room from a jamb) changes nothing; a leaf leaning in far leaves
+    a passage too narrow for the robot, a doorway no wider than the two jamb
+    clearances none."""
+    cfg = config.planning.explore
+    jc, depth, zone = cfg.doorway_jamb_clearance, cfg.doorway_depth, cfg.doorway_jamb_zone
+    a, b = np.array([7.0, 3.0]), np.array([7.9, 3.0])
+    u, n, lo, hi, back, front = passage_box(a, b, np.zeros((0, 2, 2)), cfg)
+    np.testing.assert_allclose(u, [1.0, 0.0])
+    np.testing.assert_allclose(n, [0.0, 1.0])
+    assert (lo, hi, back, front) == pytest.approx((jc, 0.9 - jc, depth, depth))
+    _, _, lo, hi, back, front = passage_box(a, b, LEAF, cfg)
+    assert front == pytest.approx(1.0 + zone) and back == pytest.approx(depth)
+    assert lo == pytest.approx(0.01 + jc) and hi == pytest.approx(0.9 - jc)
+    # At the east jamb, on the corridor side, leaning 3 degrees into the opening.
+    lean = 0.8 * math.sin(math.radians(3.0))
+    east = np.array([[[7.9, 3.0], [7.9 - lean, 3.0 - 0.8]]])
+    _, _, lo, hi, back, front = passage_box(a, b, east, cfg)
+    assert back == pytest.approx(0.8 + zone) and front == pytest.approx(depth)
+    assert hi == pytest.approx(0.9 - lean - jc)
+    others = np.array(
+        [[[7.9, 3.0], [9.0, 3.0]], [[7.45, 3.5], [7.45, 4.5]], [[7.9, 3.05], [7.6, 6.5]]]
+    )
+    assert passage_box(a, b, others, cfg)[2:] == pytest.approx((jc, 0.9 - jc, depth, depth))
+    steep = np.array([[[7.0, 3.0], [7.0 + 0.9 * math.sin(0.4), 3.0 + 0.9 * math.cos(0.4)]]])
+    _, _, lo, hi, _, _ = passage_box(a, b, steep, cfg)
+    assert lo == pytest.approx(0.9 * math.sin(0.4) + jc) and hi - lo < 2 * RADIUS
+    assert passage_box(a, a + [jc, 0.0], np.zeros((0, 2, 2)), cfg) is None
+
+
+@pytest.mark.parametrize("leaves", [True, False])
+def test_leaves_a_room_past_the_open_leaf(config: Config, leaves: bool) -> None:
+    """Inside the room, the door's leaf stands 0.9 m into it along the west
+    jamb; the free space keeps its margins off the leaf's inflated marks and
+    the east jamb's end is marked a little into the room, so beyond the
+    passage's default depth its neck is too narrow. Given the leaf
+    (a wall-model segment), the passage runs along it and the robot leaves for
+    the frontier outside, never nearer the leaf or a jamb than its radius."""
+    fs = room_behind_the_doorway()
+    cells = fs.cells.copy()
+    marks = _leaf_cells(cells.shape, 7.02, 3.1, 4.0, 0.02 + 0.075)
+    cells[marks] |= LOW
+    cells[_leaf_cells(cells.shape, 7.02, 3.1, 4.0, 0.02 + 0.075 + 0.06)] &= ~FREE
+    # The east jamb's end seen from the room, smeared by the pose's error.
+    smear = _leaf_cells(cells.shape, 7.92, 3.1, 3.6, 0.06)
+    cells[smear] = (cells[smear] | OBSTACLE | CONFIRMED) & ~FREE
+    fs = dataclasses.replace(fs, cells=cells)
+    planner = no_scan_planner(config)
+    drive = Drive(planner, SE2(7.7, 4.8, -math.pi / 2), fs)
+    lowest = drive.pose.y
+    for _ in range(3000):
+        drive.step(doorways=GAP, leaves=LEAF if leaves else None)
+        lowest = min(lowest, drive.pose.y)
+        p = drive.pose.translation
+        leaf_gap = math.hypot(p[0] - 7.04, max(0.0, p[1] - 4.0, 3.1 - p[1]))
+        jamb_gap = min(math.hypot(p[0] - x, p[1] - y) for x in (7.0, 7.9) for y in (3.0, 3.1))
+        assert min(leaf_gap, jamb_gap) >= RADIUS, f"too near at {drive.pose}"
+        if lowest < 2.5:
+            break
+    assert (lowest < 2.5) == leaves, f"lowest y {lowest:.2f}"
+
+
+@pytest.mark.parametrize(
+    ("doorway_track", "someone_there", "leaves"),
+    [(True, False, True), (False, False, False), (True, True, False)],
+)
+def test_its_track_through_a_doorway_is_its_way_out(
+    config: Config, doorway_track: bool, someone_there: bool, leaves: bool
+) -> None:
+    """The robot came into the room through the doorway the wall model found;
+    the free space just inside has shrunk since (nothing is free within 1 m
+    of the door, only seen). Its track through the doorway stays passable
+    (``doorway_track``), so it leaves for the frontier outside; without that
+    it is shut in, and so it is when a confirmed match has been seen on its
+    track in the doorway since (someone standing there)."""
+    cfg = dataclasses.replace(
+        config.planning.explore, initial_scan_deg=0.0, doorway_track=doorway_track
+    )
+    assert not cfg.passable_track
+    planner = ExplorePlanner(cfg, config.limits, RADIUS, np.random.default_rng(0))
+    fs = room_behind_the_doorway()
+    cells = fs.cells.copy()
+    cells[62:82, 128:170] &= ~FREE  # y 3.1..4.1: seen, no longer free
+    if someone_there:
+        person = disc(cells.shape, (7.45, 3.6), 0.1)
+        cells[person] = (cells[person] | OBSTACLE | CONFIRMED) & ~FREE
+    fs = dataclasses.replace(fs, cells=cells)
+    t = 0.0
+    for y in np.arange(2.0, 5.0, 0.02):  # the way in, along the doorway's middle
+        t += 0.05
+        planner.update(
+            t, SE2(7.45, float(y), math.pi / 2), dataclasses.replace(fs, t=t), doorways=GAP
+        )
+    drive = Drive(planner, SE2(7.45, 5.0, math.pi / 2), fs, t=t)
+    jambs = np.array([[x, y] for x in (7.0, 7.9) for y in (3.0, 3.1)])
+    lowest = drive.pose.y
+    for _ in range(3000):
+        drive.step(doorways=GAP)
+        lowest = min(lowest, drive.pose.y)
+        gap = np.linalg.norm(jambs - drive.pose.translation, axis=1).min()
+        assert gap >= RADIUS, f"{gap:.3f} m from a jamb at {drive.pose}"
+        if lowest < 2.9:
+            break
+    # Out of the room: its centre past the wall's corridor face (y 3.0).
+    assert (lowest < 2.9) == leaves, f"lowest y {lowest:.2f}"

@@ -2,15 +2,22 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 
 import numpy as np
 import pytest
 
 from robot.core.config import load_config
+from robot.core.geometry import SE2
+from robot.core.messages import VelocityCommand
+from robot.mapping.walls import CLOSED_DOOR, OPEN_DOOR, WALL, WallModel
+from robot.planning.explore import ExploreStep
 from robot.runtime.build import build
 from robot.runtime.headless import comparable, run_headless
 from robot.runtime.stages import ExploreTask
+from robot.runtime.tasks import TaskInputs
+from tests.runtime.support import base_state
 
 REPORT_KEYS = (
     "explored_area_m2",
@@ -90,3 +97,54 @@ def test_same_seed_same_report() -> None:
 def test_other_tasks_still_get_the_edge_report(task: str) -> None:
     r = run_headless(_config(), task=task, duration=5.0).report
     assert "coverage" in r and "edge_match_precision" in r
+
+
+class _Recorder:
+    """Stands in for the planner: records the doorways it is given."""
+
+    def __init__(self) -> None:
+        self.doorways: np.ndarray | None = None
+
+    def update(self, t, pose, free, obstacles, **kw):  # type: ignore[no-untyped-def]
+        self.doorways = kw["doorways"]
+        none = np.zeros((0, 2))
+        return ExploreStep(VelocityCommand(0.0, 0.0), "plan", "", False, None, None, none, none)
+
+
+def test_the_task_hands_wall_gaps_and_open_doors_to_the_planner() -> None:
+    """Two wall segments of a spine 0.9 m apart (a doorway the door rules
+    missed) and an open door on another spine both reach the planner as
+    doorways; a closed door filling a gap is no doorway."""
+    walls = WallModel(
+        t=0.0,
+        pose=SE2(),
+        correction=SE2(),
+        position_sigma=0.0,
+        heading_sigma=0.0,
+        localised_points=0,
+        main_direction=0.0,
+        spine_direction=np.zeros(2),
+        spine_offset=np.array([3.0, 0.0]),
+        spine_sigma=np.full(2, 0.01),
+        spine_extent=np.array([[0.0, 5.0], [0.0, 5.0]]),
+        spine_support=np.full(2, 5.0),
+        spine_side=np.ones(2, np.int8),
+        segment_start=np.array([[0.0, 3.0], [2.9, 3.0], [0.0, 0.0], [2.0, 0.0], [3.0, 0.0]]),
+        segment_end=np.array([[2.0, 3.0], [5.0, 3.0], [2.0, 0.0], [3.0, 0.0], [5.0, 0.0]]),
+        segment_kind=np.array([WALL, WALL, WALL, CLOSED_DOOR, WALL], np.int8),
+        segment_spine=np.array([0, 0, 1, 1, 1]),
+        segment_observations=np.full(5, 3, np.int32),
+        view_walls=np.zeros((0, 2, 2)),
+    )
+    recorder = _Recorder()
+    task = ExploreTask(recorder, (0.6, 1.4))  # type: ignore[arg-type]
+    task.update(TaskInputs(0.0, base_state(), {"walls": walls}))
+    assert recorder.doorways is not None
+    np.testing.assert_allclose(recorder.doorways, [[[2.0, 3.0], [2.9, 3.0]]])
+    opened = dataclasses.replace(
+        walls, segment_kind=np.array([WALL, WALL, WALL, OPEN_DOOR, WALL], np.int8)
+    )
+    task.update(TaskInputs(0.0, base_state(), {"walls": opened}))
+    np.testing.assert_allclose(
+        recorder.doorways, [[[2.0, 0.0], [3.0, 0.0]], [[2.0, 3.0], [2.9, 3.0]]]
+    )
