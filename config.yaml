@@ -373,16 +373,22 @@ planning:
     bump_radius: 0.2          # m
     backoff_distance: 0.15    # m
     backoff_speed: 0.08       # m/s
-    doorway_jamb_clearance: 0.06 # m from each jamb of a found door or wall gap (at most 0.095 for a 90 cm door)
+    # The doorway set (README, "Doorways"): wall_gap_doorways true,
+    # doorway_jamb_clearance 0.06, doorway_confirmed_only true,
+    # doorway_leaf_snap 0.15, doorway_speed 0.1, doorway_track true. It gets
+    # the robot into rooms, whose localisation then fails: off until that is fixed.
+    wall_gap_doorways: false  # doorway-wide gaps between a spine's wall segments are doorways too
+    doorway_jamb_clearance: 0.1  # m from each jamb of a found door (at most 0.095 lets a 65 cm robot through 90 cm)
+    doorway_confirmed_only: false  # in a passage only low obstacles and confirmed matches are solid
     doorway_depth: 0.4        # m either side of the door's line
-    doorway_leaf_snap: 0.15   # m: a segment ending this near a jamb may be the open leaf ...
+    doorway_leaf_snap: 0.0    # m: a segment ending this near a jamb may be the open leaf (0: off) ...
     doorway_leaf_deg: 30.0    # ... within this of the door's normal: the passage runs along it
     doorway_jamb_zone: 0.15   # m: the inflated marks of what stands at a jamb give way to the passage
     door_view_distance: 1.2   # m: a doorway with an unseen far side is looked at square-on from here
     door_view_probe: 0.5      # m: the patch beyond it that tells
     passable_track: false     # true: where the robot's centre has been stays passable (its way out of a room); off: led a lost robot into walls (willow)
-    doorway_speed: 0.1        # m/s through a doorway (centimetres a side: more views per cm)
-    doorway_track: true       # its track through a doorway stays passable (the way back out of a room it entered)
+    doorway_speed: 0.3        # m/s while the body reaches into a doorway (at max_speed: no limit)
+    doorway_track: false      # its track through a doorway stays passable (the way back out of a room it entered)
     track_memory: 15.0        # m: either track is the last 15 m of travel (older points are off by the drift since)
 
 headless:

@@ -977,8 +977,17 @@ class ExploreConfig:
     closed to a 65 cm robot."""
     doorway_depth: float = spec(ge=0.0, le=2.0)
     """Extent of a doorway passage either side of the door's line, m."""
+    wall_gap_doorways: bool
+    """Doorway-wide gaps (``mapping.walls`` door widths) between the wall
+    model's segments of a spine are doorways too, found by the door rules or
+    not (a leaf seen edge-on, a door whose look did not match)."""
+    doorway_confirmed_only: bool
+    """Inside a doorway passage only low obstacles and confirmed matches
+    (``mapping.free_space.confirm_views``) are solid: a stray match or a
+    closing ribbon across the opening does not shut a room."""
     doorway_leaf_snap: float = spec(ge=0.0, le=1.0)
-    """A segment with an end this near a jamb may be the open door's leaf, m."""
+    """A segment with an end this near a jamb may be the open door's leaf, m
+    (0: no passage runs on along a leaf)."""
     doorway_leaf_deg: float = spec(ge=0.0, le=60.0)
     """... when within this of the door's normal, deg: the passage then runs on
     along the leaf to its free end."""
@@ -998,7 +1007,7 @@ class ExploreConfig:
     doorway_speed: float = spec(gt=0.0, le=2.0)
     """Speed limit while the body reaches into a doorway's passage, m/s:
     centimetres a side, so more views per centimetre, and a stop within a
-    centimetre."""
+    centimetre (at or above ``limits.max_speed``: no limit)."""
     doorway_track: bool
     """The robot's track through a doorway (between its jambs, within the
     door's width of its line) stays passable for it (unless a bump or an

@@ -83,7 +83,7 @@ from robot.core.config import ExploreConfig, LimitsConfig
 from robot.core.errors import check_stage_time
 from robot.core.geometry import SE2, wrap_angle
 from robot.core.messages import VelocityCommand
-from robot.mapping.free_space import CONFIRMED, LOW, SEEN, FreeSpace
+from robot.mapping.free_space import CONFIRMED, LOW, OBSTACLE, SEEN, FreeSpace
 from robot.planning import raster
 
 
@@ -498,7 +498,7 @@ class ExplorePlanner:
             st.target_heading = heading
             return self._step(VelocityCommand.stop(), "turning towards the free space ahead")
         v = min(self.v_max, 0.9 * math.sqrt(2.0 * self.a_max * dist))
-        if self._in_doorway(here):
+        if cfg.doorway_speed < self.v_max and self._in_doorway(here):
             v = min(v, cfg.doorway_speed)  # centimetres a side: more views per cm
         v *= max(0.0, math.cos(min(0.5 * math.pi, 2.0 * abs(err))))
         w = max(-self.w_max, min(self.w_max, cfg.turn_gain * err))
@@ -775,10 +775,11 @@ class ExplorePlanner:
         of its sides the free space's solid marks are the jambs' inflated
         ones and give way (and the jambs' feet, never inside a view, count
         as seen); elsewhere a cell is passable when it was seen free and is
-        not a low obstacle or a confirmed match (CONFIRMED: a stray match
-        does not shut a room; a closing ribbon across the opening, seen from
-        the room, is the plain wall beyond). A closed door gives no passage:
-        nothing behind it was seen free.
+        not marked solid: by a low obstacle or a match, or with
+        ``doorway_confirmed_only`` only by a low obstacle or a confirmed match
+        (CONFIRMED: a stray match does not shut a room; a closing ribbon
+        across the opening, seen from the room, is the plain wall beyond). A
+        closed door gives no passage: nothing behind it was seen free.
         """
         out = np.zeros((i1 - i0, j1 - j0), dtype=bool)
         doors = self._doorways
@@ -789,10 +790,11 @@ class ExplorePlanner:
         zone = cfg.doorway_jamb_zone
         cells = free.cells[i0:i1, j0:j1]
         seen = (cells & SEEN) > 0
-        # A closing ribbon across the opening (the plain wall beyond it, seen
-        # from the room) and a stray match give way; confirmed matches and
-        # low obstacles do not.
-        solid = (cells & (LOW | CONFIRMED)) > 0
+        # With doorway_confirmed_only, a closing ribbon across the opening
+        # (the plain wall beyond it, seen from the room) and a stray match
+        # give way; confirmed matches and low obstacles do not.
+        sure = (LOW | CONFIRMED) if cfg.doorway_confirmed_only else (LOW | OBSTACLE)
+        solid = (cells & sure) > 0
         for a, b in doors:
             box = passage_box(a, b, self._leaves, cfg)
             if box is None:

@@ -243,8 +243,8 @@ class ExploreTask:
     Reads the 'walls' layer (the robot's pose in the model frame: its
     correction applied to the current odometry; its walls and closed doors
     close the frontiers, its other doors and the doorway-wide gaps between
-    the segments of a spine (``door_widths``: least and greatest width, m)
-    give doorway passages, which run on along an open leaf among its
+    the segments of a spine (``door_widths``: least and greatest width, m;
+    None: no gaps) give doorway passages, which run on along an open leaf among its
     segments), the 'free_space' layer and, when present, the
     'grid' layer (its occupied cells are obstacles the planner respects,
     brought from the odometry frame into the model frame by the current
@@ -254,7 +254,7 @@ class ExploreTask:
     name = "explore"
 
     def __init__(
-        self, planner: ExplorePlanner, door_widths: tuple[float, float] = (0.6, 1.4)
+        self, planner: ExplorePlanner, door_widths: tuple[float, float] | None = (0.6, 1.4)
     ) -> None:
         self.planner = planner
         self.door_widths = door_widths
@@ -287,16 +287,17 @@ class ExploreTask:
             doorways = np.stack(
                 [walls.segment_start[maybe_open], walls.segment_end[maybe_open]], axis=1
             )
-            # Doorway-wide gaps between the segments of a spine are doorways
-            # by their geometry, found or not by the door rules.
-            on = walls.segment_spine >= 0
-            gaps = wall_gaps(
-                walls.segment_start[on],
-                walls.segment_end[on],
-                walls.segment_spine[on],
-                *self.door_widths,
-            )
-            doorways = np.concatenate([doorways, gaps])
+            if self.door_widths is not None:
+                # Doorway-wide gaps between the segments of a spine are doorways
+                # by their geometry, found or not by the door rules.
+                on = walls.segment_spine >= 0
+                gaps = wall_gaps(
+                    walls.segment_start[on],
+                    walls.segment_end[on],
+                    walls.segment_spine[on],
+                    *self.door_widths,
+                )
+                doorways = np.concatenate([doorways, gaps])
         step = self.planner.update(
             inputs.t,
             pose,
@@ -316,4 +317,5 @@ def explore_task(config: Config, rng: np.random.Generator) -> ExploreTask:
     """A fresh exploration task (the planner's random choices drawn from ``rng``)."""
     planner = ExplorePlanner(config.planning.explore, config.limits, config.body.radius, rng)
     walls = config.mapping.walls
-    return ExploreTask(planner, (walls.door_min_width, walls.door_max_width))
+    widths = (walls.door_min_width, walls.door_max_width)
+    return ExploreTask(planner, widths if config.planning.explore.wall_gap_doorways else None)

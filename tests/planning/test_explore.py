@@ -43,10 +43,22 @@ def planner(config: Config) -> ExplorePlanner:
     return ExplorePlanner(config.planning.explore, config.limits, RADIUS, np.random.default_rng(1))
 
 
-def no_scan_planner(config: Config) -> ExplorePlanner:
-    """A planner that skips the initial look around (seed 0)."""
+# The doorway set of planning.explore (off by default; README, "Doorways").
+DOORWAY_SET: dict[str, object] = {
+    "wall_gap_doorways": True,
+    "doorway_jamb_clearance": 0.06,
+    "doorway_confirmed_only": True,
+    "doorway_leaf_snap": 0.15,
+    "doorway_speed": 0.1,
+    "doorway_track": True,
+}
+
+
+def no_scan_planner(config: Config, **overrides: object) -> ExplorePlanner:
+    """A planner that skips the initial look around (seed 0), with ``overrides``
+    of its config."""
     return ExplorePlanner(
-        dataclasses.replace(config.planning.explore, initial_scan_deg=0.0),
+        dataclasses.replace(config.planning.explore, initial_scan_deg=0.0, **overrides),  # type: ignore[arg-type]
         config.limits,
         RADIUS,
         np.random.default_rng(0),
@@ -426,12 +438,12 @@ def test_passes_a_doorway_the_wall_model_found(
     segments (jamb to jamb: 0.9 m, which ``doorway_jamb_clearance`` must
     leave wide enough), never nearer a jamb than the body radius, slowly
     (``doorway_speed``) while its body reaches into the passage, and not past
-    a box standing in the doorway."""
-    planner = no_scan_planner(config)
+    a box standing in the doorway (the doorway set)."""
+    planner = no_scan_planner(config, **DOORWAY_SET)
     drive = Drive(planner, SE2(6.0, 2.0, 0.0), doorway_scene(blocked))
     jambs = np.array([[x, y] for x in (7.0, 7.9) for y in (3.0, 3.1)])
     deepest = drive.pose.y
-    cfg = config.planning.explore
+    cfg = planner.cfg
     for _ in range(2400):
         before = drive.pose
         out = drive.step(doorways=doorways)
@@ -474,7 +486,7 @@ def test_a_doorway_passage_gives_way_only_to_what_is_not_confirmed(
         assert mask.sum() >= 2
         flags = OBSTACLE | (CONFIRMED if what == "confirmed match" else 0)
         fs = _mark(doorway_scene(), mask, flags)
-    planner = no_scan_planner(config)
+    planner = no_scan_planner(config, **DOORWAY_SET)
     drive = Drive(planner, SE2(6.0, 2.0, 0.0), fs)
     deepest = drive.pose.y
     for _ in range(2400):
@@ -618,7 +630,7 @@ def test_passage_box_runs_on_along_an_open_leaf(config: Config) -> None:
     across the room from a jamb) changes nothing; a leaf leaning in far leaves
     a passage too narrow for the robot, a doorway no wider than the two jamb
     clearances none."""
-    cfg = config.planning.explore
+    cfg = dataclasses.replace(config.planning.explore, **DOORWAY_SET)  # type: ignore[arg-type]
     jc, depth, zone = cfg.doorway_jamb_clearance, cfg.doorway_depth, cfg.doorway_jamb_zone
     a, b = np.array([7.0, 3.0]), np.array([7.9, 3.0])
     u, n, lo, hi, back, front = passage_box(a, b, np.zeros((0, 2, 2)), cfg)
@@ -661,7 +673,7 @@ def test_leaves_a_room_past_the_open_leaf(config: Config, leaves: bool) -> None:
     smear = _leaf_cells(cells.shape, 7.92, 3.1, 3.6, 0.06)
     cells[smear] = (cells[smear] | OBSTACLE | CONFIRMED) & ~FREE
     fs = dataclasses.replace(fs, cells=cells)
-    planner = no_scan_planner(config)
+    planner = no_scan_planner(config, **{**DOORWAY_SET, "doorway_track": False})
     drive = Drive(planner, SE2(7.7, 4.8, -math.pi / 2), fs)
     lowest = drive.pose.y
     for _ in range(3000):
@@ -690,7 +702,8 @@ def test_its_track_through_a_doorway_is_its_way_out(
     it is shut in, and so it is when a confirmed match has been seen on its
     track in the doorway since (someone standing there)."""
     cfg = dataclasses.replace(
-        config.planning.explore, initial_scan_deg=0.0, doorway_track=doorway_track
+        config.planning.explore,
+        **{**DOORWAY_SET, "initial_scan_deg": 0.0, "doorway_track": doorway_track},  # type: ignore[arg-type]
     )
     assert not cfg.passable_track
     planner = ExplorePlanner(cfg, config.limits, RADIUS, np.random.default_rng(0))
