@@ -4,7 +4,7 @@
     python launch.py                                  # web app, simulated hallway
     python launch.py --world office --port 8081       # another world
     python launch.py --headless --world hallway --duration 120 --seed 1 --report run.json
-    python launch.py bench sim|stereo|edges|grid|explore|create2|calibration ...
+    python launch.py bench sim|stereo|edges|grid|explore|doors|create2|calibration ...
     python launch.py calibrate --images DIR --board 9x6 --square 0.025 --out calib.yaml
     python launch.py base-check --port /dev/ttyUSB0 [--no-drive] [--json]
 
@@ -26,7 +26,7 @@ from robot.core.errors import ConfigError, RobotError
 
 
 def _bench_modules() -> dict[str, Any]:
-    from robot.bench import edges, explore, grid, sim_speed, stereo
+    from robot.bench import doors, edges, explore, grid, sim_speed, stereo
     from robot.hardware import bench_calibration, bench_create2
 
     return {
@@ -35,6 +35,7 @@ def _bench_modules() -> dict[str, Any]:
         "edges": edges,
         "grid": grid,
         "explore": explore,
+        "doors": doors,
         "create2": bench_create2,
         "calibration": bench_calibration,
     }
