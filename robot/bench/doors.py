@@ -24,7 +24,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from robot.core.config import load_config, parse_override
+from robot.bench import add_config_args, config_overrides
+from robot.core.config import load_config
 from robot.sim import truth
 from robot.sim.world import World
 
@@ -99,15 +100,7 @@ def add_args(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--duration", type=float, default=150.0, help="simulated s per case")
     parser.add_argument("--distance", type=float, default=1.2, help="start distance, m")
     parser.add_argument("--beyond", type=float, default=0.6, help="m past the line to pass")
-    parser.add_argument("--config", default=None, help="config.yaml to use")
-    parser.add_argument(
-        "--set",
-        dest="overrides",
-        action="append",
-        default=[],
-        metavar="KEY=VALUE",
-        help="override one config value",
-    )
+    add_config_args(parser)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -115,10 +108,7 @@ def run(args: argparse.Namespace) -> int:
     from robot.runtime.headless import run_headless
     from robot.sim.worldfile import load_world
 
-    overrides: dict[str, Any] = {}
-    for text in args.overrides:
-        key, value = parse_override(text)
-        overrides[key] = value
+    overrides = config_overrides(args)
     overrides.update({"sim.world": args.world, "perception.dense_stereo.enabled": False})
     base = load_config(args.config, overrides)
     world = load_world(args.world)

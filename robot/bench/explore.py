@@ -27,7 +27,8 @@ from typing import Any
 
 import numpy as np
 
-from robot.core.config import REPO_ROOT, load_config, parse_override
+from robot.bench import add_config_args, config_overrides
+from robot.core.config import REPO_ROOT, load_config
 
 WILLOW = (
     Path(os.environ.get("ROBOT_SHARED_DATA", str(REPO_ROOT.parent / "shared" / "data")))
@@ -99,15 +100,7 @@ def add_args(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--dense", action="store_true", help="keep dense stereo on (default: edge pipeline only)"
     )
-    parser.add_argument("--config", default=None, help="config.yaml to use")
-    parser.add_argument(
-        "--set",
-        dest="overrides",
-        action="append",
-        default=[],
-        metavar="KEY=VALUE",
-        help="override one config value",
-    )
+    add_config_args(parser)
     parser.add_argument(
         "--json", default=None, metavar="FILE", help="also write every run's report"
     )
@@ -180,10 +173,7 @@ def run(args: argparse.Namespace) -> int:
     """Run the benchmark and print the tables; 0 when every bar holds, 1 otherwise."""
     from robot.runtime.headless import run_headless
 
-    overrides: dict[str, Any] = {}
-    for text in args.overrides:
-        key, value = parse_override(text)
-        overrides[key] = value
+    overrides = config_overrides(args)
     runs = _runs(args)
     if not runs:
         print("nothing to run")

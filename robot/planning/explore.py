@@ -738,7 +738,6 @@ class ExplorePlanner:
         within its width (an open leaf's length) plus twice the robot's
         clearance of its line, either side."""
         out = np.zeros((i1 - i0, j1 - j0), dtype=bool)
-        res = free.resolution
         for a, b in self._doorways:
             width = float(np.linalg.norm(b - a))
             if width <= 0.0:
@@ -747,18 +746,11 @@ class ExplorePlanner:
             n = np.array([-u[1], u[0]])
             reach = self._door_reach(width)
             corners = np.array([a + reach * n, a - reach * n, b + reach * n, b - reach * n])
-            lo = np.floor((corners.min(axis=0) - free.origin) / res).astype(int)
-            hi = np.ceil((corners.max(axis=0) - free.origin) / res).astype(int) + 1
-            bj0, bi0 = max(lo[0], j0), max(lo[1], i0)
-            bj1, bi1 = min(hi[0], j1), min(hi[1], i1)
-            if bj1 <= bj0 or bi1 <= bi0:
+            frame = _door_frame(free, corners, a, u, n, (i0, i1, j0, j1))
+            if frame is None:
                 continue
-            jj, ii = np.meshgrid(np.arange(bj0, bj1), np.arange(bi0, bi1))
-            dx = free.origin[0] + (jj + 0.5) * res - a[0]
-            dy = free.origin[1] + (ii + 0.5) * res - a[1]
-            along = dx * u[0] + dy * u[1]
-            across = np.abs(dx * n[0] + dy * n[1])
-            win = np.s_[bi0 - i0 : bi1 - i0, bj0 - j0 : bj1 - j0]
+            win, along, normal = frame
+            across = np.abs(normal)
             out[win] |= (along >= 0.0) & (along <= width) & (across <= reach)
         return out
 
@@ -786,7 +778,6 @@ class ExplorePlanner:
         if not doors.shape[0] or not out.size:
             return out
         cfg = self.cfg
-        res = free.resolution
         zone = cfg.doorway_jamb_zone
         cells = free.cells[i0:i1, j0:j1]
         seen = (cells & SEEN) > 0
@@ -804,23 +795,15 @@ class ExplorePlanner:
                 [a + lo_along * u + s * n for s in (-back, front)]
                 + [a + hi_along * u + s * n for s in (-back, front)]
             )
-            lo = np.floor((corners.min(axis=0) - free.origin) / res).astype(int)
-            hi = np.ceil((corners.max(axis=0) - free.origin) / res).astype(int) + 1
-            bj0, bi0 = max(lo[0], j0), max(lo[1], i0)
-            bj1, bi1 = min(hi[0], j1), min(hi[1], i1)
-            if bj1 <= bj0 or bi1 <= bi0:
+            frame = _door_frame(free, corners, a, u, n, (i0, i1, j0, j1))
+            if frame is None:
                 continue
-            jj, ii = np.meshgrid(np.arange(bj0, bj1), np.arange(bi0, bi1))
-            dx = free.origin[0] + (jj + 0.5) * res - a[0]
-            dy = free.origin[1] + (ii + 0.5) * res - a[1]
-            along = dx * u[0] + dy * u[1]
-            normal = dx * n[0] + dy * n[1]
+            win, along, normal = frame
             across = np.abs(normal)
             inside = (along >= lo_along) & (along <= hi_along) & (normal >= -back)
             inside &= normal <= front
             side = np.minimum(along - lo_along, hi_along - along) <= zone
             foot = side & (across <= zone)
-            win = np.s_[bi0 - i0 : bi1 - i0, bj0 - j0 : bj1 - j0]
             ok = inside & (seen[win] | foot) & (~solid[win] | side)
             out[win] |= ok
         return out
@@ -1206,6 +1189,33 @@ def _nearest_frontier(
         zero = np.zeros(frontier.shape, np.intp)
         return dist, np.zeros(frontier.shape, np.int64), (zero, zero)
     return dist, pixel_cluster[np.clip(nearest, 0, fi.shape[0])], (fi[k], fj[k])
+
+
+def _door_frame(
+    free: FreeSpace,
+    corners: NDArray[np.float64],
+    a: NDArray[np.float64],
+    u: NDArray[np.float64],
+    n: NDArray[np.float64],
+    window: tuple[int, int, int, int],
+) -> tuple[tuple[slice, slice], NDArray[np.float64], NDArray[np.float64]] | None:
+    """The cells of ``free``'s window (i0, i1, j0, j1) around ``corners``
+    (model frame) in a door's frame: the slice of the window, and each cell
+    centre's coordinate along ``u`` and along ``n`` from ``a``, m. None when
+    the box lies outside the window."""
+    i0, i1, j0, j1 = window
+    res = free.resolution
+    lo = np.floor((corners.min(axis=0) - free.origin) / res).astype(int)
+    hi = np.ceil((corners.max(axis=0) - free.origin) / res).astype(int) + 1
+    bj0, bi0 = max(int(lo[0]), j0), max(int(lo[1]), i0)
+    bj1, bi1 = min(int(hi[0]), j1), min(int(hi[1]), i1)
+    if bj1 <= bj0 or bi1 <= bi0:
+        return None
+    jj, ii = np.meshgrid(np.arange(bj0, bj1), np.arange(bi0, bi1))
+    dx = free.origin[0] + (jj + 0.5) * res - a[0]
+    dy = free.origin[1] + (ii + 0.5) * res - a[1]
+    win = (slice(bi0 - i0, bi1 - i0), slice(bj0 - j0, bj1 - j0))
+    return win, dx * u[0] + dy * u[1], dx * n[0] + dy * n[1]
 
 
 def passage_box(
