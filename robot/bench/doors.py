@@ -97,6 +97,7 @@ def add_args(parser: argparse.ArgumentParser) -> None:
         default="both",
         help="starts on the world start's side of each door (outside), the other side, or both",
     )
+    parser.add_argument("--doors", default=None, help="comma-separated door names (default: all)")
     parser.add_argument("--duration", type=float, default=150.0, help="simulated s per case")
     parser.add_argument("--distance", type=float, default=1.2, help="start distance, m")
     parser.add_argument("--beyond", type=float, default=0.6, help="m past the line to pass")
@@ -115,7 +116,8 @@ def run(args: argparse.Namespace) -> int:
     cases = [
         c
         for c in door_cases(world, base.body.radius, base.body.height, args.distance)
-        if args.side == "both" or c.outside == (args.side == "outside")
+        if (args.side == "both" or c.outside == (args.side == "outside"))
+        and (args.doors is None or c.door in args.doors.split(","))
     ]
     if not cases:
         print(f"no open doorway in {args.world} with room for the robot on a side")
