@@ -234,6 +234,7 @@ class ExplorePlanner:
         self._closed = np.zeros((0, 2, 2))
         self._doorways = np.zeros((0, 2, 2))
         self._leaves = np.zeros((0, 2, 2))
+        self._boxes: list[_Box | None] = []
 
     def reset(self) -> None:
         """Start over (a new exploration)."""
@@ -267,6 +268,8 @@ class ExplorePlanner:
         self._closed = _segments("closed", closed)
         self._doorways = _segments("doorways", doorways)
         self._leaves = _segments("leaves", leaves)
+        # Once per update: every clearance computed in this tick reads them.
+        self._boxes = [passage_box(a, b, self._leaves, self.cfg) for a, b in self._doorways]
         self._plans = 0
         if st.t0 is None:
             st.t0 = t
@@ -786,8 +789,7 @@ class ExplorePlanner:
         # give way; confirmed matches and low obstacles do not.
         sure = (LOW | CONFIRMED) if cfg.doorway_confirmed_only else (LOW | OBSTACLE)
         solid = (cells & sure) > 0
-        for a, b in doors:
-            box = passage_box(a, b, self._leaves, cfg)
+        for (a, _), box in zip(doors, self._boxes, strict=True):
             if box is None:
                 continue
             u, n, lo_along, hi_along, back, front = box
@@ -1218,12 +1220,16 @@ def _door_frame(
     return win, dx * u[0] + dy * u[1], dx * n[0] + dy * n[1]
 
 
+_Box = tuple[NDArray[np.float64], NDArray[np.float64], float, float, float, float]
+"""A doorway passage's frame and extent (see :func:`passage_box`)."""
+
+
 def passage_box(
     a: NDArray[np.float64],
     b: NDArray[np.float64],
     leaves: NDArray[np.float64],
     cfg: ExploreConfig,
-) -> tuple[NDArray[np.float64], NDArray[np.float64], float, float, float, float] | None:
+) -> _Box | None:
     """The passage of the doorway from jamb ``a`` to jamb ``b`` (model frame, m).
 
     Returns (u, n, lo, hi, back, front): the door's direction ``u`` and left
