@@ -44,6 +44,7 @@ right image at ``u_ref - d`` with ``d = fx * baseline / Z``.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -53,6 +54,7 @@ from scipy.optimize import linear_sum_assignment
 from robot.core.camera import TrinocularHead
 from robot.core.config import EdgeConfig, EdgeStereoConfig, PerceptionConfig
 from robot.core.errors import check_stage_input, check_stage_time
+from robot.core.jit import AVAILABLE as JIT_AVAILABLE
 from robot.core.jit import jit
 from robot.core.messages import SensorFrames
 from robot.perception.edges import EdgeList, check_grey_image, detect_image_edges
@@ -246,6 +248,15 @@ def interval_bins(
     ``[k - 0.5, k + 0.5]``), so sub-pixel interval ends and intervals of any
     length resample without aliasing.
     """
+    if JIT_AVAILABLE:
+        out = np.empty((x0.shape[0], bins))
+        _k_interval_bins(
+            np.ascontiguousarray(line, dtype=np.float64),
+            np.asarray(x0, dtype=np.float64),
+            np.asarray(x1, dtype=np.float64),
+            out,
+        )
+        return out
     w = line.shape[0]
     cum = np.zeros(w + 1)
     np.cumsum(line, out=cum[1:])
@@ -282,6 +293,18 @@ def compare_intervals(
     sy^2)``, a mean term ``exp(-dmean^2 / 2 grey_tolerance^2)`` and the
     length ratio ``min / max``.
     """
+    if JIT_AVAILABLE:
+        out = np.empty(x.shape[0])
+        _k_compare_intervals(
+            np.asarray(x, dtype=np.float64),
+            np.asarray(y, dtype=np.float64),
+            np.asarray(len_x, dtype=np.float64),
+            np.asarray(len_y, dtype=np.float64),
+            cfg.flat_std,
+            cfg.grey_tolerance,
+            out,
+        )
+        return out
     # Row means as matrix products: far cheaper than reductions on small arrays.
     avg = np.full(x.shape[1], 1.0 / x.shape[1])
     mx = x @ avg
@@ -300,6 +323,80 @@ def compare_intervals(
     lx, ly = np.maximum(len_x, 1e-9), np.maximum(len_y, 1e-9)
     len_term = np.minimum(lx, ly) / np.maximum(lx, ly)
     return np.clip(ncc, 0.0, 1.0) * std_term * mean_term * len_term
+
+
+@jit
+def _k_interval_bins(
+    line: NDArray[np.float64],
+    x0: NDArray[np.float64],
+    x1: NDArray[np.float64],
+    out: NDArray[np.float64],
+) -> None:
+    """:func:`interval_bins` one interval at a time into ``out`` (K, bins)."""
+    w = line.shape[0]
+    bins = out.shape[1]
+    cum = np.zeros(w + 1)
+    for k in range(w):
+        cum[k + 1] = cum[k] + line[k]
+    for k in range(x0.shape[0]):
+        lo = min(max(min(x0[k], x1[k]), -0.5), w - 0.5)
+        hi = min(max(max(x0[k], x1[k]), -0.5), w - 0.5)
+        if hi - lo < 1e-6:
+            col = min(max(int(np.rint(lo)), 0), w - 1)
+            for b in range(bins):
+                out[k, b] = line[col]
+            continue
+        width = max((hi - lo) / bins, 1e-9)
+        prev = 0.0
+        for b in range(bins + 1):
+            xs = lo + (hi - lo) * (b / bins)
+            i = min(int(xs + 0.5), w - 1)
+            f = cum[i] + (xs + 0.5 - i) * line[i]
+            if b > 0:
+                out[k, b - 1] = (f - prev) / width
+            prev = f
+
+
+@jit
+def _k_compare_intervals(
+    x: NDArray[np.float64],
+    y: NDArray[np.float64],
+    len_x: NDArray[np.float64],
+    len_y: NDArray[np.float64],
+    flat_std: float,
+    grey_tolerance: float,
+    out: NDArray[np.float64],
+) -> None:
+    """:func:`compare_intervals` one pair at a time into ``out`` (K,)."""
+    n = x.shape[1]
+    c2 = flat_std * flat_std
+    for k in range(x.shape[0]):
+        mx = 0.0
+        my = 0.0
+        for b in range(n):
+            mx += x[k, b]
+            my += y[k, b]
+        mx /= n
+        my /= n
+        vx = 0.0
+        vy = 0.0
+        cov = 0.0
+        for b in range(n):
+            dx = x[k, b] - mx
+            dy = y[k, b] - my
+            vx += dx * dx
+            vy += dy * dy
+            cov += dx * dy
+        vx /= n
+        vy /= n
+        cov /= n
+        sxy = math.sqrt(vx * vy)
+        ncc = min(max((cov + 0.5 * c2) / (sxy + 0.5 * c2), 0.0), 1.0)
+        std_term = (2.0 * sxy + c2) / (vx + vy + c2)
+        dm = (mx - my) / grey_tolerance
+        lx = max(len_x[k], 1e-9)
+        ly = max(len_y[k], 1e-9)
+        out[k] = ncc * std_term * math.exp(-0.5 * dm * dm) * (min(lx, ly) / max(lx, ly))
 
 
 def _trim(

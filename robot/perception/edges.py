@@ -32,6 +32,8 @@ from numpy.typing import NDArray
 from scipy.special import ndtr
 
 from robot.core.config import EdgeConfig
+from robot.core.jit import AVAILABLE as JIT_AVAILABLE
+from robot.core.jit import jit, jit_inline
 
 WINDOW = 5
 """Width of the edge appearance model's window, pixels (the paper's 5 x 1)."""
@@ -40,6 +42,8 @@ _ONES5 = np.ones(WINDOW)
 _MEAN5 = _ONES5 / WINDOW
 _RAMP = np.arange(-_HALF, _HALF + 1, dtype=np.float64)
 _INV_SQRT_2PI = 1.0 / math.sqrt(2.0 * math.pi)
+_SQRT1_2 = math.sqrt(0.5)
+_RAMP_SS = float(_RAMP @ _RAMP)
 
 
 @dataclass(frozen=True)
@@ -182,6 +186,33 @@ def fit_edges(
     if k == 0:
         z = np.zeros(0)
         return z, z, z, z, z, z, np.zeros(0, dtype=bool)
+    if JIT_AVAILABLE:
+        out = np.empty((6, k))
+        ok = np.empty(k, dtype=np.bool_)
+        _k_fit_edges(
+            np.ascontiguousarray(line, dtype=np.float64),
+            centres.astype(np.int64),
+            cfg.psf_sigma,
+            cfg.iterations,
+            cfg.noise,
+            cfg.sigma_floor,
+            out,
+            ok,
+        )
+        return out[0], out[1], out[2], out[3], out[4], out[5], ok
+    return fit_edges_numpy(line, centres, cfg)
+
+
+def fit_edges_numpy(
+    line: NDArray[np.float64],
+    centres: NDArray[np.intp],
+    cfg: EdgeConfig,
+) -> tuple[NDArray[np.float64], ...]:
+    """:func:`fit_edges` in vectorised numpy (the compiled kernel's reference)."""
+    k = centres.shape[0]
+    if k == 0:
+        z = np.zeros(0)
+        return z, z, z, z, z, z, np.zeros(0, dtype=bool)
     idx = centres[:, None] + np.arange(-_HALF, _HALF + 1)[None, :]
     y = line[idx]  # (K, 5)
     cols = centres.astype(np.float64)
@@ -237,6 +268,116 @@ def fit_edges(
     step_gain = (ssr_line + n2) / (ssr + n2)
     ok = (np.abs(p - cols) <= 1.0) & np.isfinite(sigma) & np.isfinite(p) & (c != 0.0)
     return p, a, b, fit, sigma, step_gain, ok
+
+
+@jit_inline
+def _ndtr(x: float) -> float:
+    """The standard normal CDF, as scipy.special.ndtr computes it."""
+    z = x * _SQRT1_2
+    if abs(z) < _SQRT1_2:
+        return 0.5 + 0.5 * math.erf(z)
+    y = 0.5 * math.erfc(abs(z))
+    return 1.0 - y if z > 0.0 else y
+
+
+@jit
+def _k_fit_edges(
+    line: NDArray[np.float64],
+    centres: NDArray[np.int64],
+    s: float,
+    iterations: int,
+    noise: float,
+    sigma_floor: float,
+    out: NDArray[np.float64],
+    ok: NDArray[np.bool_],
+) -> None:
+    """:func:`fit_edges_numpy`, one window at a time: ``out`` (6, K) gets
+    position, left, right, fit, sigma and step gain, ``ok`` (K,) the check."""
+    y = np.empty(WINDOW)
+    yc = np.empty(WINDOW)
+    cdf = np.empty(WINDOW + 1)
+    g = np.empty(WINDOW + 1)
+    sc = np.empty(WINDOW)
+    slope = np.empty(WINDOW)
+    res = np.empty(WINDOW)
+    jc = np.empty(WINDOW)
+    for k in range(centres.shape[0]):
+        col = centres[k]
+        cols = float(col)
+        y_mean = 0.0
+        for i in range(WINDOW):
+            y[i] = line[col - _HALF + i]
+            y_mean += y[i]
+        y_mean /= WINDOW
+        sst = 0.0
+        sxy = 0.0
+        for i in range(WINDOW):
+            yc[i] = y[i] - y_mean
+            sst += yc[i] * yc[i]
+            sxy += yc[i] * (i - _HALF)
+        g0 = abs(y[2] - y[0])
+        g1 = abs(y[3] - y[1])
+        g2 = abs(y[4] - y[2])
+        den = g0 - 2.0 * g1 + g2
+        delta = 0.5 * (g0 - g2) / den if den < -1e-12 else 0.0
+        p = cols + min(max(delta, -0.5), 0.5)
+        c = 0.0
+        st_mean = 0.0
+        info = 1e-12
+        for it in range(iterations + 1):
+            for i in range(WINDOW + 1):
+                zb = (i - _HALF - 0.5 + (cols - p)) / s
+                cdf[i] = _ndtr(zb)
+                g[i] = zb * cdf[i] + _INV_SQRT_2PI * math.exp(-0.5 * zb * zb)
+            st_mean = 0.0
+            for i in range(WINDOW):
+                sc[i] = s * (g[i + 1] - g[i])
+                slope[i] = cdf[i + 1] - cdf[i]
+                st_mean += sc[i]
+            st_mean /= WINDOW
+            var_s = 0.0
+            cov = 0.0
+            for i in range(WINDOW):
+                sc[i] -= st_mean
+                var_s += sc[i] * sc[i]
+                cov += sc[i] * yc[i]
+            var_s = max(var_s, 1e-12)
+            c = cov / var_s
+            jac_mean = 0.0
+            for i in range(WINDOW):
+                res[i] = yc[i] - c * sc[i]
+                jac_mean += c * slope[i]
+            jac_mean /= WINDOW
+            jsc = 0.0
+            for i in range(WINDOW):
+                jc[i] = c * slope[i] - jac_mean
+                jsc += jc[i] * sc[i]
+            info = 0.0
+            step = 0.0
+            for i in range(WINDOW):
+                jp = jc[i] - (jsc / var_s) * sc[i]
+                info += jp * jp
+                step += jp * res[i]
+            info = max(info, 1e-12)
+            if it == iterations:
+                break
+            p = min(max(p - step / info, cols - 1.5), cols + 1.5)
+        a = y_mean - c * st_mean
+        ssr = 0.0
+        for i in range(WINDOW):
+            ssr += res[i] * res[i]
+        fit = min(max(1.0 - ssr / sst, 0.0), 1.0) if sst > 1e-12 else 0.0
+        var_noise = max(ssr / (WINDOW - 3), noise * noise)
+        sigma = math.sqrt(var_noise / info + sigma_floor * sigma_floor)
+        ssr_line = max(sst - sxy * sxy / _RAMP_SS, 0.0)
+        n2 = (WINDOW - 3) * noise * noise
+        out[0, k] = p
+        out[1, k] = a
+        out[2, k] = a + c
+        out[3, k] = fit
+        out[4, k] = sigma
+        out[5, k] = (ssr_line + n2) / (ssr + n2)
+        ok[k] = abs(p - cols) <= 1.0 and math.isfinite(sigma) and math.isfinite(p) and c != 0.0
 
 
 def detect_edges(line: NDArray[np.float64], cfg: EdgeConfig, row: float = 0.0) -> EdgeList:

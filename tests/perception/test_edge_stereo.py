@@ -393,3 +393,34 @@ def test_compiled_group_support_equals_the_python_loops(
     none = es.Proposals(*(a[:0] for a in dataclasses.astuple(props)[:6]), props.index)
     groups = es.group_support(none, es.link_matches(left, right, none, pc.edge_stereo))
     assert groups.support.shape == (0,) and groups.parent.shape == (0,)
+
+
+def test_compiled_interval_comparison_equals_numpy(
+    config: Config, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The compiled interval resampling and comparison equal the numpy reference,
+    zero-length intervals and ends outside the line included."""
+    import robot.perception.edge_stereo as es
+
+    cfg = config.perception.edge_stereo
+    rng = np.random.default_rng(3)
+    line = rng.uniform(0.0, 255.0, 320)
+    x0 = rng.uniform(-5.0, 330.0, 60)
+    x1 = x0 + rng.uniform(-40.0, 40.0, 60)
+    x1[:10] = x0[:10]
+
+    def both(fn, *args):
+        monkeypatch.setattr(es, "JIT_AVAILABLE", True)
+        got = fn(*args)
+        monkeypatch.setattr(es, "JIT_AVAILABLE", False)
+        want = fn(*args)
+        monkeypatch.setattr(es, "JIT_AVAILABLE", True)
+        return got, want
+
+    a, a_ref = both(es.interval_bins, line, x0, x1, cfg.bins)
+    np.testing.assert_allclose(a, a_ref, rtol=1e-12, atol=1e-9)
+    b, _ = both(es.interval_bins, line, x1, x0 + 3.0, cfg.bins)
+    for cols in (slice(None), slice(0, 2)):
+        got, want = both(es.compare_intervals, a[:, cols], b[:, cols], x1 - x0, x0 + 3.0 - x1, cfg)
+        assert got.shape == (60,)
+        np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-12)

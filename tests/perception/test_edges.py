@@ -230,3 +230,25 @@ def test_shapes_dtypes_and_determinism(cfg: EdgeConfig) -> None:
     assert set(np.unique(a.sign).tolist()) <= {-1, 1}
     with pytest.raises(dataclasses.FrozenInstanceError):
         a.row = 3.0  # type: ignore[misc]
+
+
+def test_compiled_fit_equals_numpy_reference(cfg: EdgeConfig) -> None:
+    """The compiled window fit gives the vectorised numpy fit's answers."""
+    from robot.perception.edges import (
+        edge_candidates,
+        fit_edges,
+        fit_edges_numpy,
+        gradient_threshold,
+    )
+
+    rng = np.random.default_rng(7)
+    for _ in range(20):
+        steps = rng.integers(0, 2, W) * rng.normal(0.0, 40.0, W)
+        line = np.convolve(np.cumsum(rng.normal(0.0, 2.0, W) + steps), np.ones(3) / 3, "same")
+        centres = edge_candidates(line, gradient_threshold(cfg))
+        got, want = fit_edges(line, centres, cfg), fit_edges_numpy(line, centres, cfg)
+        assert len(got) == len(want) == 7
+        for g, w in zip(got[:6], want[:6], strict=True):
+            assert g.shape == w.shape == centres.shape
+            np.testing.assert_allclose(g, w, rtol=1e-9, atol=1e-9)
+        np.testing.assert_array_equal(got[6], want[6])
