@@ -29,6 +29,10 @@ def clearance(free: NDArray[np.bool_], resolution: float) -> NDArray[np.float32]
         return np.zeros(free.shape, np.float32)
     padded = np.pad(free.astype(np.uint8), 1, constant_values=0)
     dt = cv2.distanceTransform(padded, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)[1:-1, 1:-1]
+    # The exact transform's squared distances are whole cells; its float32
+    # square root differs in the last bit with OpenCV's thread count, which
+    # would make the same seed give another run on another machine.
+    dt = np.sqrt(np.rint(dt.astype(np.float64) ** 2))
     out = (dt - 0.5) * resolution
     out[~free] = 0.0
     return np.maximum(out, 0.0).astype(np.float32)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 
+import cv2
 import numpy as np
 import pytest
 
@@ -78,3 +79,20 @@ def test_swept_clear() -> None:
     assert np.allclose(pts[0], a) and np.allclose(pts[-1], b)
     assert np.max(np.linalg.norm(np.diff(pts, axis=0), axis=1)) <= 0.1 + 1e-9
     assert raster.values_at(c, origin, 0.05, np.array([[-1.0, -1.0]]), outside=-5.0)[0] == -5.0
+
+
+def test_clearance_same_with_any_opencv_thread_count() -> None:
+    """OpenCV's exact distance transform rounds its last bit by thread count;
+    the clearance must not (the same seed gives the same run on any machine)."""
+    rng = np.random.default_rng(0)
+    free = [rng.random((120, 160)) > 0.02 for _ in range(5)]
+    before = cv2.getNumThreads()
+    try:
+        cv2.setNumThreads(1)
+        one = [raster.clearance(f, 0.05) for f in free]
+        cv2.setNumThreads(4)
+        four = [raster.clearance(f, 0.05) for f in free]
+    finally:
+        cv2.setNumThreads(before)
+    for a, b in zip(one, four, strict=True):
+        np.testing.assert_array_equal(a, b)
