@@ -32,7 +32,7 @@ def clearance(free: NDArray[np.bool_], resolution: float) -> NDArray[np.float32]
     # The exact transform's squared distances are whole cells; its float32
     # square root differs in the last bit with OpenCV's thread count, which
     # would make the same seed give another run on another machine.
-    dt = np.sqrt(np.rint(dt.astype(np.float64) ** 2))
+    dt = np.sqrt(np.rint(dt.astype(np.float64) ** 2)).astype(np.float32)
     out = (dt - 0.5) * resolution
     out[~free] = 0.0
     return np.maximum(out, 0.0).astype(np.float32)
