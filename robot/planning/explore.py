@@ -167,6 +167,9 @@ class _State:
     """Rotation done since the last plan that found a target, rad."""
     last_theta: float | None = None
     target_heading: float = 0.0
+    fine_heading: bool = False
+    """The turn must end within a quarter of ``heading_tolerance_deg``: a move's
+    bow off the straight line did not fit after a turn to the full tolerance."""
     plan: _Plan | None = None
     goal_since: float = 0.0
     move_since: float = 0.0
@@ -418,6 +421,7 @@ class ExplorePlanner:
         st.plan = plan
         st.move_since = t
         st.checked_t = free.t
+        st.fine_heading = False
         heading = math.atan2(plan.waypoint[1] - pose.y, plan.waypoint[0] - pose.x)
         near_goal = np.linalg.norm(plan.goal - pose.translation) <= cfg.min_step
         if near_goal or np.linalg.norm(plan.waypoint - pose.translation) < cfg.arrive_distance:
@@ -438,7 +442,11 @@ class ExplorePlanner:
     ) -> ExploreStep:
         st = self._state
         err = wrap_angle(st.target_heading - pose.theta)
-        if abs(err) <= math.radians(self.cfg.heading_tolerance_deg):
+        tolerance = math.radians(self.cfg.heading_tolerance_deg)
+        if st.fine_heading:
+            tolerance *= 0.25
+        if abs(err) <= tolerance:
+            st.fine_heading = False
             if st.mode == "look":
                 self._looked()
                 st.mode = "plan"
@@ -495,6 +503,9 @@ class ExplorePlanner:
             if bow > 0.01 and not self._move_clear(pose, free, obstacles, plan.waypoint, bow):
                 st.mode = "turn"
                 st.target_heading = heading
+                # Already within the turn's tolerance: another turn to it would
+                # end here again (turn, move, turn ... on every new view).
+                st.fine_heading = abs(err) <= math.radians(cfg.heading_tolerance_deg)
                 return self._step(VelocityCommand.stop(), "turning towards the free space ahead")
         if abs(err) > math.radians(cfg.drive_heading_deg):
             st.mode = "turn"

@@ -732,3 +732,23 @@ def test_its_track_through_a_doorway_is_its_way_out(
             break
     # Out of the room: its centre past the wall's corridor face (y 3.0).
     assert (lowest < 2.9) == leaves, f"lowest y {lowest:.2f}"
+
+
+@pytest.mark.parametrize("start_x", [6.5, 7.0, 8.0])
+def test_no_turn_and_move_dither_before_a_doorway(config: Config, start_x: float) -> None:
+    """When a move's bow off the straight line does not fit after a turn to the
+    heading tolerance, the next turn ends closer (a quarter of it), instead of
+    turning to the same tolerance and failing the same check again on every new
+    view (turn, move, turn ...: 6-7 switches here before, 3-4 now)."""
+    planner = no_scan_planner(config, **DOORWAY_SET)
+    drive = Drive(planner, SE2(start_x, 2.0, 0.0), doorway_scene())
+    switches, last = 0, ""
+    for _ in range(2400):
+        mode = drive.step(doorways=DOORWAY).mode
+        if {last, mode} == {"turn", "move"}:
+            switches += 1
+        last = mode
+        if drive.pose.y > 4.0:
+            break
+    assert drive.pose.y > 4.0, drive.pose
+    assert switches <= 4, switches
