@@ -205,6 +205,8 @@ mapping:
     min_localise_points: 4
     compass_min_range: 2.0    # m
     compass_window_deg: 1.0
+    compass_window_sigmas: 5.0  # the window in odometry turn sigmas (or compass_window_deg)
+    compass_consensus_deg: 0.15 # > 0: the turn most edges agree on within this; 0: unambiguous pairs' median
     compass_grey_tolerance: 40.0
     compass_min_edges: 4
     compass_noise_deg: 0.05
@@ -347,6 +349,7 @@ planning:
     preferred_clearance: 0.8  # m
     clearance_weight: 3.0
     look_distance: 2.5        # m
+    far_look_distance: 5.0    # m: frontiers in sight from this far when none within look_distance (0: never)
     min_look_distance: 0.6    # m
     look_inside_deg: 25.0     # the frontier 20 deg inside the field of view
     gain_radius: 1.5          # m: a frontier is worth the unknown area this near

@@ -551,8 +551,18 @@ class WallModelConfig:
     """Visual compass: only matches this far from the camera correct the turn
     between views (the nearer ones shift with the translation), m."""
     compass_window_deg: float = spec(gt=0.0, le=30.0)
-    """... an edge of the last view within this bearing (or 3 odometry sigmas) of
-    where the odometry predicts it is its partner, degrees ..."""
+    """... an edge of the last view within this bearing (or
+    ``compass_window_sigmas`` odometry sigmas) of where the odometry predicts
+    it is its partner, degrees ..."""
+    compass_window_sigmas: float = spec(gt=0.0, le=20.0)
+    """The compass's search window in sigmas of the odometry's turn (count):
+    the simulated odometry's heading is a random walk of about 0.6 degrees
+    per 3 cm step, and a 3-sigma window misses one step in 370."""
+    compass_consensus_deg: float = spec(ge=0.0, le=5.0)
+    """> 0: the turn is the one that most edges agree on within this, degrees
+    (each edge's partner in the window may be ambiguous; the true pairs agree
+    to a few hundredths of a degree, the wrong ones scatter); 0: only edges
+    with a single candidate both ways count, their median is the turn."""
     compass_grey_tolerance: float = spec(ge=0.0, le=510.0)
     """... when their grey levels (left plus right) differ by at most this, grey levels."""
     compass_min_edges: int = spec(ge=1)
@@ -908,6 +918,12 @@ class ExploreConfig:
     """Extra path cost where the clearance is zero, per metre of path (0 = shortest)."""
     look_distance: float = spec(gt=0.0, le=20.0)
     """A frontier is looked at from at most this far, m."""
+    far_look_distance: float = spec(ge=0.0, le=20.0)
+    """With no frontier in sight from a reachable cell within ``look_distance``,
+    frontiers are looked at from up to this far (m; 0: never). A view from
+    farther re-sees the cells between: a stray mark that narrowed the way there
+    (a far match misplaced by the pose error of a view from inside a room) is
+    cleared where the new view sees free floor."""
     min_look_distance: float = spec(ge=0.0, le=20.0)
     """... and from at least this far (the camera sees nothing nearer), m."""
     gain_radius: float = spec(gt=0.0, le=10.0)

@@ -477,6 +477,45 @@ def door_candidates(
     return out
 
 
+def compass_consensus(
+    diff: NDArray[np.float64], ok: NDArray[np.bool_], tol: float
+) -> NDArray[np.float64] | None:
+    """The bearing differences (one per edge of this view) that agree on the
+    turn most edges support, rad; None when no turn stands out.
+
+    ``diff`` (N, M) is the bearing of each edge of the last view minus where
+    the odometry predicts each edge of this view, ``ok`` (N, M) the pairs that
+    may be partners. Every candidate pair proposes its difference as the
+    turn; its support is the number of edges of this view with a candidate
+    within ``tol`` of it. The best must have at least twice the support of
+    any proposal more than ``2 tol`` away (a repeated pattern gives two
+    turns alike: none is taken). Each supporting edge gives its candidate
+    nearest the turn.
+    """
+    ii, jj = np.nonzero(ok)
+    if ii.shape[0] == 0:
+        return None
+    e = diff[ii, jj]
+    n = diff.shape[0]
+    close = np.abs(e[:, None] - e[None, :]) <= tol  # (P, P)
+    onehot = np.zeros((e.shape[0], n))
+    onehot[np.arange(e.shape[0]), ii] = 1.0
+    support = np.count_nonzero(close.astype(np.float64) @ onehot, axis=1)
+    # The most support; among equals the smallest turn.
+    best = int(np.lexsort((np.abs(e), -support))[0])
+    rivals = np.abs(e - e[best]) > 2.0 * tol
+    if np.any(rivals) and 2 * int(support[rivals].max()) > int(support[best]):
+        return None
+    near = close[best]
+    dist = np.where(near, np.abs(e - e[best]), np.inf)
+    per_edge = np.full(n, np.inf)
+    np.minimum.at(per_edge, ii, dist)
+    pick = near & (dist == per_edge[ii])
+    # One per edge (the first of equals).
+    _, first = np.unique(ii[pick], return_index=True)
+    return e[np.flatnonzero(pick)[first]]
+
+
 @functools.lru_cache(maxsize=256)
 def _index_pairs(n: int, span: int) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
     """Index pairs (i, j) with 1 <= j - i <= span below ``n``, by span (read only)."""
@@ -805,7 +844,9 @@ class WallMapper:
         b_pred = np.arctan2(moved[:, 1], moved[:, 0])
         q = prev.points[:, :2] - cam
         b_prev = np.arctan2(q[:, 1], q[:, 0])
-        window = max(math.radians(cfg.compass_window_deg), 3.0 * math.sqrt(var_odo))
+        window = max(
+            math.radians(cfg.compass_window_deg), cfg.compass_window_sigmas * math.sqrt(var_odo)
+        )
         diff = b_prev[None, :] - b_pred[:, None]  # (N, M)
         grey = np.abs(prev.grey_ref[None, :, :] - matches.grey_ref[far][:, None, :]).sum(axis=2)
         ok = (
@@ -813,13 +854,19 @@ class WallMapper:
             & (prev.sign[None, :] == matches.sign[far][:, None])
             & (grey <= cfg.compass_grey_tolerance)
         )
-        # Unambiguous pairs: exactly one candidate both ways.
-        one = ok.sum(axis=1) == 1
-        cols = np.argmax(ok, axis=1)
-        unique = one & (ok.sum(axis=0)[cols] == 1)
-        if np.count_nonzero(unique) < cfg.compass_min_edges:
-            return None
-        eps = diff[np.flatnonzero(unique), cols[unique]]
+        if cfg.compass_consensus_deg > 0.0:
+            found = compass_consensus(diff, ok, math.radians(cfg.compass_consensus_deg))
+            if found is None or found.shape[0] < cfg.compass_min_edges:
+                return None
+            eps = found
+        else:
+            # Unambiguous pairs: exactly one candidate both ways.
+            one = ok.sum(axis=1) == 1
+            cols = np.argmax(ok, axis=1)
+            unique = one & (ok.sum(axis=0)[cols] == 1)
+            if np.count_nonzero(unique) < cfg.compass_min_edges:
+                return None
+            eps = diff[np.flatnonzero(unique), cols[unique]]
         med = float(np.median(eps))
         mad = float(np.median(np.abs(eps - med)))
         n = eps.shape[0]

@@ -37,7 +37,9 @@ Each plan (:meth:`ExplorePlanner.update` in mode ``plan``):
    from which the cluster lies between ``min_look_distance`` and
    ``look_distance`` and in sight (the straight line to it crosses only
    cells seen free: a room is looked at through its doorway, not through
-   its wall); its utility is its value over the time to get there
+   its wall), or when no cluster has one, up to ``far_look_distance`` (a
+   view from farther re-sees the floor between, where a stray mark may
+   have narrowed the way); its utility is its value over the time to get there
    (driving at the speed limit, turning at the turn-rate limit, turns
    weighted by ``turn_cost_factor``: rotation is slow). Among targets within
    ``choice_tolerance`` of the best, when they lie in directions more than
@@ -934,27 +936,34 @@ class ExplorePlanner:
             (cfg.preferred_clearance - clear_p) / cfg.preferred_clearance, 0.0, 1.0
         )
         geo, pred = raster.geodesic(ok_p, cost, start, pres)
-        cand = np.isfinite(geo) & (dist_f >= cfg.min_look_distance) & (dist_f <= cfg.look_distance)
+        reach = np.isfinite(geo) & (dist_f >= cfg.min_look_distance)
         if st.viewpoints:
-            used = np.zeros(cand.shape, np.uint8)
+            used = np.zeros(reach.shape, np.uint8)
             for v in st.viewpoints:
                 cx_ = (v[0] - free.origin[0]) / pres - 0.5
                 cy_ = (v[1] - free.origin[1]) / pres - 0.5
                 cv2.circle(
                     used, (round(cx_), round(cy_)), math.ceil(cfg.visited_radius / pres), 1, -1
                 )
-            cand &= used == 0
-        ci, cj = np.nonzero(cand)
-        # The frontier must be in sight from the viewpoint: the straight line
-        # to its nearest cell crosses only cells seen free (not through a wall
-        # into the room behind it, but through its doorway).
-        ti, tj = nearest_cell[0][ci, cj], nearest_cell[1][ci, cj]
-        n_s = int(math.ceil(cfg.look_distance / pres)) + 2
-        f = np.linspace(0.0, 1.0, n_s, dtype=np.float32)[None, :]
-        si = np.rint(ci[:, None] + (ti - ci)[:, None] * f).astype(np.intp)
-        sj = np.rint(cj[:, None] + (tj - cj)[:, None] * f).astype(np.intp)
-        in_sight = np.all((seen_p & ~obst_p)[si, sj], axis=1)
-        ci, cj = ci[in_sight], cj[in_sight]
+            reach &= used == 0
+        clear_sight = seen_p & ~obst_p
+        ci, cj = self._in_sight(
+            reach & (dist_f <= cfg.look_distance),
+            nearest_cell,
+            clear_sight,
+            cfg.look_distance,
+            pres,
+        )
+        if ci.shape[0] == 0 and cfg.far_look_distance > cfg.look_distance:
+            # None in sight from near enough: from farther, the view re-sees
+            # what lies between (stray marks that narrow the way there).
+            ci, cj = self._in_sight(
+                reach & (dist_f <= cfg.far_look_distance),
+                nearest_cell,
+                clear_sight,
+                cfg.far_look_distance,
+                pres,
+            )
         lab = cluster_of[ci, cj]
         cx = free.origin[0] + (centroids[lab, 0] + 0.5) * pres
         cy = free.origin[1] + (centroids[lab, 1] + 0.5) * pres
@@ -1021,6 +1030,26 @@ class ExplorePlanner:
             st.skipped.append((look, here.copy()))
             return None, "blocked"
         return _Plan(goal, waypoint, path, look, square), ""
+
+    @staticmethod
+    def _in_sight(
+        cand: NDArray[np.bool_],
+        nearest_cell: tuple[NDArray[np.intp], NDArray[np.intp]],
+        clear_sight: NDArray[np.bool_],
+        look_distance: float,
+        pres: float,
+    ) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
+        """The candidate viewpoints (rows, columns) whose nearest frontier cell
+        is in sight: the straight line to it crosses only cells seen free (not
+        through a wall into the room behind it, but through its doorway)."""
+        ci, cj = np.nonzero(cand)
+        ti, tj = nearest_cell[0][ci, cj], nearest_cell[1][ci, cj]
+        n_s = int(math.ceil(look_distance / pres)) + 2
+        f = np.linspace(0.0, 1.0, n_s, dtype=np.float32)[None, :]
+        si = np.rint(ci[:, None] + (ti - ci)[:, None] * f).astype(np.intp)
+        sj = np.rint(cj[:, None] + (tj - cj)[:, None] * f).astype(np.intp)
+        in_sight = np.all(clear_sight[si, sj], axis=1)
+        return ci[in_sight], cj[in_sight]
 
     def _door_views(
         self, free: FreeSpace, geo: NDArray[np.float64], pres: float

@@ -23,6 +23,7 @@ from robot.mapping.walls import (
     WallModel,
     _Door,
     _Spine,
+    compass_consensus,
     consensus_direction,
     door_candidates,
     main_direction,
@@ -587,3 +588,28 @@ def test_start_direction_is_not_tilted_by_the_wall_at_a_door_leafs_hinge(
         assert abs(math.remainder(out.main_direction, math.pi / 2)) < math.radians(0.05)
     else:
         assert out.main_direction is None
+
+
+def test_compass_consensus_finds_the_turn_most_edges_agree_on() -> None:
+    """Edges whose partner in the last view is ambiguous (two candidates in the
+    window) still vote for the true turn; wrong candidates scatter. Traced in
+    an office run: the true turn lay 2.07 degrees off the odometry's, just
+    outside a 3-sigma window, and the unambiguous pairs left inside gave a
+    wrong one."""
+    rng = np.random.default_rng(5)
+    true = math.radians(-2.07)
+    n = 12
+    prev = np.sort(rng.uniform(-0.7, 0.7, n))
+    pred = prev - true + rng.normal(0.0, math.radians(0.02), n)
+    diff = prev[None, :] - pred[:, None]
+    ok = np.abs(diff) <= math.radians(4.0)
+    found = compass_consensus(diff, ok, math.radians(0.15))
+    assert found is not None
+    assert found.shape[0] >= 8  # most edges, one difference each
+    assert abs(math.degrees(float(np.median(found)) - true)) < 0.05
+    # A repeated pattern: every edge has partners at two turns alike.
+    bars = np.arange(10) * math.radians(3.0)
+    diff2 = np.concatenate([bars, bars + math.radians(1.5)])[None, :] - bars[:, None]
+    ok2 = np.abs(diff2) <= math.radians(2.0)
+    assert compass_consensus(diff2, ok2, math.radians(0.15)) is None
+    assert compass_consensus(diff, np.zeros_like(ok), math.radians(0.15)) is None

@@ -752,3 +752,31 @@ def test_no_turn_and_move_dither_before_a_doorway(config: Config, start_x: float
             break
     assert drive.pose.y > 4.0, drive.pose
     assert switches <= 4, switches
+
+
+@pytest.mark.parametrize(("far", "goes"), [(0.0, False), (5.0, True)])
+def test_looks_from_farther_when_no_frontier_is_in_sight_near_enough(
+    config: Config, far: float, goes: bool
+) -> None:
+    """A room (x 0.5..3 m) whose only way on is a 0.4 m strip of seen floor,
+    too narrow for the robot, ending in the unknown 4 m further: no reachable
+    cell lies within ``look_distance`` of that frontier, so only
+    ``far_look_distance`` gives a target (to look again at the strip from the
+    room: a stray mark may be what narrowed it)."""
+    shape = (60, 200)
+    free = np.zeros(shape, dtype=bool)
+    free[10:50, 10:60] = True  # the room
+    free[26:34, 60:140] = True  # the strip, seen free to x = 7 m
+    seen = free.copy()
+    seen[6:54, 6:140] = True  # the walls around it were seen too
+    solid = seen & ~free
+    planner = no_scan_planner(config, far_look_distance=far)
+    drive = Drive(planner, SE2(1.5, 1.5, 0.0), make_free(free, 0.0, obstacle=solid, seen=seen))
+    goals = []
+    for _ in range(200):
+        out = drive.step()
+        if out.goal is not None:
+            goals.append(out.goal)
+    assert bool(goals) == goes, out.status
+    for g in goals:
+        assert g[0] <= 3.0  # from the room, looking down the strip
