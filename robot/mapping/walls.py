@@ -825,10 +825,13 @@ class WallMapper:
 
         Each match of this view, moved into the last view's robot frame by
         the odometry step, should appear at the bearing of an edge of the last
-        view of the same sign and grey levels; the median bearing difference
-        over the matches farther than ``compass_min_range`` (little
-        parallax) corrects the turn. None with fewer than
-        ``compass_min_edges`` edges paired unambiguously.
+        view of the same sign and grey levels, within ``compass_window_sigmas``
+        of the odometry's turn; over the matches farther than
+        ``compass_min_range`` (little parallax), the median bearing
+        difference of the pairs that agree on one turn
+        (:func:`compass_consensus`, or with ``compass_consensus_deg`` 0 of
+        the pairs without a rival candidate) corrects the turn. None with
+        fewer than ``compass_min_edges`` such pairs.
         """
         cfg = self.cfg
         prev = self._prev
