@@ -183,9 +183,6 @@ def fit_edges(
     whose normal equation also gives the position's variance.
     """
     k = centres.shape[0]
-    if k == 0:
-        z = np.zeros(0)
-        return z, z, z, z, z, z, np.zeros(0, dtype=bool)
     if JIT_AVAILABLE:
         out = np.empty((6, k))
         ok = np.empty(k, dtype=np.bool_)

@@ -1298,8 +1298,7 @@ def passage_box(
     # Only segments with an end near a jamb can be its leaf (most are not).
     near_jamb = np.zeros(leaves.shape[0], dtype=bool)
     for jamb in (a, b):
-        ends = np.linalg.norm(leaves - jamb, axis=2).min(axis=1) if leaves.shape[0] else near_jamb
-        near_jamb |= ends <= cfg.doorway_leaf_snap
+        near_jamb |= np.linalg.norm(leaves - jamb, axis=2).min(axis=1) <= cfg.doorway_leaf_snap
     for p, q in leaves[near_jamb]:
         for jamb, at_a in ((a, True), (b, False)):
             dp, dq = float(np.linalg.norm(p - jamb)), float(np.linalg.norm(q - jamb))
