@@ -393,6 +393,8 @@ planning:
     doorway_speed: 0.3        # m/s while the body reaches into a doorway (at max_speed: no limit)
     doorway_track: false      # its track through a doorway stays passable (the way back out of a room it entered)
     track_memory: 15.0        # m: either track is the last 15 m of travel (older points are off by the drift since)
+    escape_track: true        # shut in: its own track (clear of matches) is the way out, slowly
+    escape_memory: 40.0       # m of travel that track goes back
 
 headless:
   duration: 60.0

@@ -1031,6 +1031,18 @@ class ExploreConfig:
     track_memory: float = spec(gt=0.0, le=1000.0)
     """The track kept passable is the last this much of travel, m: older
     points are off by the pose's drift since (a way back through a wall)."""
+    escape_track: bool
+    """When no frontier is reachable after a full turn (shut into a room by
+    marks that narrowed its doorway after the robot came through) or there
+    is no room to move where it stands, the robot's track of the last
+    ``escape_memory`` of travel counts as passable, at ``doorway_speed``,
+    until it has looked at a target: the way it came in is the way out. Not
+    where a match has been seen within its reach since (a jamb where the
+    pose has drifted since, someone in the way); low obstacles on it are the
+    floor band's errors (it drove over that floor). Off: the exploration is
+    done there."""
+    escape_memory: float = spec(gt=0.0, le=1000.0)
+    """The track an escape may follow is the last this much of travel, m."""
 
 
 @dataclass(frozen=True)

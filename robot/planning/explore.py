@@ -61,8 +61,11 @@ looked at from two viewpoints and still there (the camera cannot resolve it)
 is given up. With no reachable frontier the robot rotates on the spot
 (``scan_step_deg`` at a time, replanning in between); after a full turn
 without one, the given-up frontiers and used viewpoints are tried again
-(``extra_rounds`` times: the free space has grown since); then it stops:
-the task is done.
+(``extra_rounds`` times: the free space has grown since); then, with
+``escape_track``, its own track counts as passable (the way it came into a
+room is the way out, when marks put there since narrowed the doorway; so
+too at once when it has no room to move where it stands) until it has
+looked at a target; when even that finds none it stops: the task is done.
 A bump stops the robot; the spot is remembered as an obstacle and the robot
 backs off before it replans.
 
@@ -85,7 +88,7 @@ from robot.core.config import ExploreConfig, LimitsConfig
 from robot.core.errors import check_stage_time
 from robot.core.geometry import SE2, wrap_angle
 from robot.core.messages import VelocityCommand
-from robot.mapping.free_space import CONFIRMED, LOW, OBSTACLE, SEEN, FreeSpace
+from robot.mapping.free_space import CONFIRMED, LOW, OBSTACLE, RIBBON, SEEN, FreeSpace
 from robot.planning import raster
 
 
@@ -197,6 +200,10 @@ class _State:
     travel: it fitted there, so it stays passable (the way back out)."""
     track_at: list[float] = field(default_factory=list)
     """Distance travelled when each track point was recorded, m."""
+    escaping: bool = False
+    """No frontier was reachable after a full turn (or no room to move where
+    it stands): its track is the way out until it has looked at a target
+    (``escape_track``)."""
 
 
 class ExplorePlanner:
@@ -329,7 +336,12 @@ class ExplorePlanner:
 
     def _record_track(self, pose: SE2, spacing: float) -> None:
         st = self._state
-        if not (self.cfg.passable_track or self.cfg.doorway_track):
+        cfg = self.cfg
+        memory = max(
+            cfg.track_memory if cfg.passable_track or cfg.doorway_track else 0.0,
+            cfg.escape_memory if cfg.escape_track else 0.0,
+        )
+        if memory <= 0.0:
             return
         here = pose.translation
         if not st.track:
@@ -341,7 +353,7 @@ class ExplorePlanner:
             st.track.append(here.copy())
             st.track_at.append(st.track_at[-1] + step)
             # Older points lie farther off by the pose's drift: forget them.
-            keep = st.track_at[-1] - self.cfg.track_memory
+            keep = st.track_at[-1] - memory
             while st.track_at[0] < keep:
                 st.track.pop(0)
                 st.track_at.pop(0)
@@ -405,9 +417,21 @@ class ExplorePlanner:
                 st.skipped.clear()
                 st.idle_rotation = 0.0
                 plan, reason = self._plan(pose, free, obstacles)
+        stuck = reason == "no free space to move into"
+        if (
+            plan is None
+            and (st.idle_rotation >= 2.0 * math.pi - 1e-6 or stuck)
+            and self._can_escape()
+        ):
+            # Shut in (marks put after it came through narrowed the way) or
+            # where the free space leaves it no room (a doorway): the way it
+            # came in is the way out.
+            st.escaping = True
+            plan, reason = self._plan(pose, free, obstacles)
         if plan is None:
             st.plan = None
             if st.idle_rotation >= 2.0 * math.pi - 1e-6:
+                st.escaping = False
                 st.mode = "done"
                 st.status = f"exploration done: {reason} after a full turn"
                 return self._step(VelocityCommand.stop(), st.status, done=True)
@@ -436,7 +460,11 @@ class ExplorePlanner:
             st.status = "turning towards the free space ahead"
             return self._turn(t, pose, free, obstacles)
         st.mode = "move"
-        st.status = "moving into the middle of free space"
+        st.status = (
+            "shut in: leaving along its own track"
+            if st.escaping
+            else "moving into the middle of free space"
+        )
         return self._move(t, pose, free, obstacles, chain=chain)
 
     def _turn(
@@ -514,7 +542,7 @@ class ExplorePlanner:
             st.target_heading = heading
             return self._step(VelocityCommand.stop(), "turning towards the free space ahead")
         v = min(self.v_max, 0.9 * math.sqrt(2.0 * self.a_max * dist))
-        if cfg.doorway_speed < self.v_max and self._in_doorway(here):
+        if cfg.doorway_speed < self.v_max and (st.escaping or self._in_doorway(here)):
             v = min(v, cfg.doorway_speed)  # centimetres a side: more views per cm
         v *= max(0.0, math.cos(min(0.5 * math.pi, 2.0 * abs(err))))
         w = max(-self.w_max, min(self.w_max, cfg.turn_gain * err))
@@ -545,11 +573,19 @@ class ExplorePlanner:
         st.mode = "plan"
         return self._replan(t, pose, free, obstacles)
 
+    def _can_escape(self) -> bool:
+        """Whether an escape along the track may start: on, not under way, and
+        the robot has moved (a track to follow)."""
+        st = self._state
+        return self.cfg.escape_track and not st.escaping and len(st.track) >= 2
+
     def _looked(self) -> None:
         """The frontier at the goal has been looked at. The viewpoint is not used
-        again; a frontier looked at twice (from two viewpoints) is given up."""
+        again; a frontier looked at twice (from two viewpoints) is given up.
+        An escape along the track ends here: the robot is out."""
         st = self._state
         cfg = self.cfg
+        st.escaping = False
         if st.plan is not None:
             look = st.plan.look
             st.viewpoints.append(st.plan.goal.copy())
@@ -681,23 +717,41 @@ class ExplorePlanner:
         ``doorway_track`` the track through the doorways (within a door's
         width and the robot's clearance of its line: where it came into a
         room is its way out) where no confirmed match or low obstacle has
-        been seen within the robot's reach since.
+        been seen within the robot's reach since; while it escapes
+        (``escape_track``) all of its track of the last ``escape_memory``
+        where no match has been seen within its reach since.
         """
+        cfg = self.cfg
         blocked = self._blocked(free, obstacles, i0, i1, j0, j1)
         usable = (free.free[i0:i1, j0:j1] | self._passages(free, i0, i1, j0, j1)) & ~blocked
         clear = raster.clearance(usable, free.resolution)
-        track = self._track_cells(free, i0, i1, j0, j1) & ~blocked
-        if not self.cfg.passable_track and np.any(track):
-            # Through a doorway, unless a confirmed match or a low obstacle has
-            # been seen within the robot's reach of it since (someone standing
-            # in the doorway).
-            track &= self._door_zones(free, i0, i1, j0, j1)
-            sure = (free.cells[i0:i1, j0:j1] & (LOW | CONFIRMED)) > 0
-            if np.any(track) and np.any(sure):
-                # The marks are inflated past what was seen (5 cm or more):
-                # the body may come within the margin of their edge.
-                reach = raster.clearance(~sure, free.resolution)
-                track &= reach >= self.radius - self.cfg.margin
+        track = np.zeros(clear.shape, dtype=bool)
+        # Track cells kept where no mark that may be real lies within the
+        # body's reach (the marks are inflated past what was seen, 5 cm or
+        # more: the body may come within the margin of their edge).
+        cells = free.cells[i0:i1, j0:j1]
+        vetted: list[tuple[NDArray[np.bool_], NDArray[np.bool_]]] = []
+        if cfg.passable_track or cfg.doorway_track:
+            track = self._track_cells(free, i0, i1, j0, j1, cfg.track_memory) & ~blocked
+            if not cfg.passable_track:
+                # Through a doorway, unless a confirmed match or a low obstacle
+                # has been seen within its reach since (someone standing in
+                # the doorway).
+                door = track & self._door_zones(free, i0, i1, j0, j1)
+                vetted.append((door, (cells & (LOW | CONFIRMED)) > 0))
+                track = np.zeros(clear.shape, dtype=bool)
+        if self._state.escaping:
+            way_out = self._track_cells(free, i0, i1, j0, j1, cfg.escape_memory) & ~blocked
+            # Low marks on it are the floor band's errors (it drove over that
+            # floor, and low furniture does not walk); a match there is what
+            # the newest views see now (a jamb where the pose has drifted
+            # since, someone standing in its way).
+            match = ((cells & OBSTACLE) > 0) & ((cells & RIBBON) == 0)
+            vetted.append((way_out, match | ((cells & CONFIRMED) > 0)))
+        for way, sure in vetted:
+            if np.any(way) and np.any(sure):
+                way = way & (raster.clearance(~sure, free.resolution) >= self.radius - cfg.margin)
+            track |= way
         if np.any(track):
             # Just above the need (float32 would round it below).
             need = np.float32(self.radius + self.cfg.margin + 1e-4)
@@ -705,18 +759,22 @@ class ExplorePlanner:
         return clear
 
     def _track_cells(
-        self, free: FreeSpace, i0: int, i1: int, j0: int, j1: int
+        self, free: FreeSpace, i0: int, i1: int, j0: int, j1: int, memory: float
     ) -> NDArray[np.bool_]:
-        """Cells of the window [i0:i1, j0:j1] the robot's track crosses (its
-        steps drawn as lines a cell either side, the pose's own error; a jump
-        of the pose by a correction is no step)."""
+        """Cells of the window [i0:i1, j0:j1] the robot's track of the last
+        ``memory`` m of travel crosses (its steps drawn as lines a cell
+        either side, the pose's own error; a jump of the pose by a correction
+        is no step)."""
         out = np.zeros((i1 - i0, j1 - j0), np.uint8)
-        track = self._state.track
-        if len(track) < 2 or not out.size:
+        st = self._state
+        if len(st.track) < 2 or not out.size:
             # No step yet (turning on the spot): no way back to keep.
             return out.astype(bool)
+        first = int(np.searchsorted(np.asarray(st.track_at), st.track_at[-1] - memory))
+        if len(st.track) - first < 2:
+            return out.astype(bool)
         res = free.resolution
-        pts = np.asarray(track)
+        pts = np.asarray(st.track[first:])
         ox = free.origin[0] + j0 * res
         oy = free.origin[1] + i0 * res
         fixed = np.round(((pts - [ox, oy]) / res - 0.5) * 16).astype(np.int32)

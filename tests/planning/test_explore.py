@@ -541,20 +541,31 @@ def room_behind_the_doorway() -> FreeSpace:
 
 
 @pytest.mark.parametrize(
-    ("passable", "memory", "leaves"), [(True, 15.0, True), (False, 15.0, False), (True, 1.0, False)]
+    ("passable", "memory", "escape", "leaves"),
+    [
+        (True, 15.0, False, True),
+        (False, 15.0, False, False),
+        (True, 1.0, False, False),
+        (False, 15.0, True, True),
+        (False, 1.0, True, True),
+    ],
 )
 def test_its_own_track_is_its_way_back_out(
-    config: Config, passable: bool, memory: float, leaves: bool
+    config: Config, passable: bool, memory: float, escape: bool, leaves: bool
 ) -> None:
     """The robot came into the room through the doorway (the wall model lost
     the door since): where its centre has been stays passable, so it leaves
     for the frontier outside; without that it is shut in, and so it is when
-    the doorway lies farther back on its track than track_memory."""
+    the doorway lies farther back on its track than track_memory. With
+    escape_track it is not: after a full turn with nothing reachable its
+    track (escape_memory of it) is its way out."""
     cfg = dataclasses.replace(
         config.planning.explore,
         initial_scan_deg=0.0,
         passable_track=passable,
         track_memory=memory,
+        escape_track=escape,
+        escape_memory=15.0,
     )
     planner = ExplorePlanner(cfg, config.limits, RADIUS, np.random.default_rng(0))
     fs = room_behind_the_doorway()
@@ -689,30 +700,49 @@ def test_leaves_a_room_past_the_open_leaf(config: Config, leaves: bool) -> None:
 
 
 @pytest.mark.parametrize(
-    ("doorway_track", "someone_there", "leaves"),
-    [(True, False, True), (False, False, False), (True, True, False)],
+    ("doorway_track", "escape", "mark", "leaves"),
+    [
+        (True, False, 0, True),
+        (False, False, 0, False),
+        (True, False, OBSTACLE | CONFIRMED, False),
+        (True, False, LOW, False),
+        (False, True, 0, True),
+        (False, True, OBSTACLE | CONFIRMED, False),
+        (False, True, OBSTACLE, False),
+        (False, True, OBSTACLE | RIBBON, True),
+        (False, True, LOW, True),
+    ],
 )
 def test_its_track_through_a_doorway_is_its_way_out(
-    config: Config, doorway_track: bool, someone_there: bool, leaves: bool
+    config: Config, doorway_track: bool, escape: bool, mark: int, leaves: bool
 ) -> None:
     """The robot came into the room through the doorway the wall model found;
     the free space just inside has shrunk since (nothing is free within 1 m
     of the door, only seen). Its track through the doorway stays passable
-    (``doorway_track``), so it leaves for the frontier outside; without that
+    (``doorway_track``; with ``escape_track`` all of it once a full turn found
+    nothing reachable), so it leaves for the frontier outside; without that
     it is shut in, and so it is when a confirmed match has been seen on its
-    track in the doorway since (someone standing there)."""
+    track in the doorway since (someone standing there; an escape stops at
+    any match there, confirmed or not). A low mark there (the floor band's:
+    it drove over that floor) shuts the doorway track but not an escape, nor
+    does a closing ribbon (no match: the plain wall beyond)."""
     cfg = dataclasses.replace(
         config.planning.explore,
-        **{**DOORWAY_SET, "initial_scan_deg": 0.0, "doorway_track": doorway_track},  # type: ignore[arg-type]
+        **{  # type: ignore[arg-type]
+            **DOORWAY_SET,
+            "initial_scan_deg": 0.0,
+            "doorway_track": doorway_track,
+            "escape_track": escape,
+        },
     )
     assert not cfg.passable_track
     planner = ExplorePlanner(cfg, config.limits, RADIUS, np.random.default_rng(0))
     fs = room_behind_the_doorway()
     cells = fs.cells.copy()
     cells[62:82, 128:170] &= ~FREE  # y 3.1..4.1: seen, no longer free
-    if someone_there:
-        person = disc(cells.shape, (7.45, 3.6), 0.1)
-        cells[person] = (cells[person] | OBSTACLE | CONFIRMED) & ~FREE
+    if mark:
+        spot = disc(cells.shape, (7.45, 3.6), 0.1)
+        cells[spot] = (cells[spot] | mark) & ~FREE
     fs = dataclasses.replace(fs, cells=cells)
     t = 0.0
     for y in np.arange(2.0, 5.0, 0.02):  # the way in, along the doorway's middle
