@@ -1036,7 +1036,8 @@ class ExploreConfig:
     marks that narrowed its doorway after the robot came through) or there
     is no room to move where it stands, the robot's track of the last
     ``escape_memory`` of travel counts as passable, at ``doorway_speed``,
-    until it has looked at a target: the way it came in is the way out. Not
+    until it has looked at a target (what was given up from where it is
+    gets another try): the way it came in is the way out. Not
     where a match has been seen within its reach since (a jamb where the
     pose has drifted since, someone in the way); low obstacles on it are the
     floor band's errors (it drove over that floor). Off: the exploration is

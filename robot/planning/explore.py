@@ -425,8 +425,11 @@ class ExplorePlanner:
         ):
             # Shut in (marks put after it came through narrowed the way) or
             # where the free space leaves it no room (a doorway): the way it
-            # came in is the way out.
+            # came in is the way out. What was given up from in here (blocked
+            # on the way) may be reachable along it.
             st.escaping = True
+            st.given_up.clear()
+            st.skipped.clear()
             plan, reason = self._plan(pose, free, obstacles)
         if plan is None:
             st.plan = None
