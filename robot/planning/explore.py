@@ -735,14 +735,15 @@ class ExplorePlanner:
         cells = free.cells[i0:i1, j0:j1]
         vetted: list[tuple[NDArray[np.bool_], NDArray[np.bool_]]] = []
         if cfg.passable_track or cfg.doorway_track:
-            track = self._track_cells(free, i0, i1, j0, j1, cfg.track_memory) & ~blocked
-            if not cfg.passable_track:
+            recent = self._track_cells(free, i0, i1, j0, j1, cfg.track_memory) & ~blocked
+            if cfg.passable_track:
+                track = recent
+            else:
                 # Through a doorway, unless a confirmed match or a low obstacle
                 # has been seen within its reach since (someone standing in
                 # the doorway).
-                door = track & self._door_zones(free, i0, i1, j0, j1)
+                door = recent & self._door_zones(free, i0, i1, j0, j1)
                 vetted.append((door, (cells & (LOW | CONFIRMED)) > 0))
-                track = np.zeros(clear.shape, dtype=bool)
         if self._state.escaping:
             way_out = self._track_cells(free, i0, i1, j0, j1, cfg.escape_memory) & ~blocked
             # Low marks on it are the floor band's errors (it drove over that
@@ -1008,23 +1009,17 @@ class ExplorePlanner:
                 )
             reach &= used == 0
         clear_sight = seen_p & ~obst_p
-        ci, cj = self._in_sight(
-            reach & (dist_f <= cfg.look_distance),
-            nearest_cell,
-            clear_sight,
-            cfg.look_distance,
-            pres,
-        )
-        if ci.shape[0] == 0 and cfg.far_look_distance > cfg.look_distance:
-            # None in sight from near enough: from farther, the view re-sees
-            # what lies between (stray marks that narrow the way there).
+        distances = [cfg.look_distance]
+        if cfg.far_look_distance > cfg.look_distance:
+            # When none is in sight from near enough: from farther, the view
+            # re-sees what lies between (stray marks that narrow the way there).
+            distances.append(cfg.far_look_distance)
+        for distance in distances:
             ci, cj = self._in_sight(
-                reach & (dist_f <= cfg.far_look_distance),
-                nearest_cell,
-                clear_sight,
-                cfg.far_look_distance,
-                pres,
+                reach & (dist_f <= distance), nearest_cell, clear_sight, distance, pres
             )
+            if ci.shape[0]:
+                break
         lab = cluster_of[ci, cj]
         cx = free.origin[0] + (centroids[lab, 0] + 0.5) * pres
         cy = free.origin[1] + (centroids[lab, 1] + 0.5) * pres
