@@ -599,6 +599,7 @@ class FreeSpaceMapper:
         low_pts: NDArray[np.float64],
     ) -> None:
         assert self._cells is not None
+        cfg = self.cfg
         h, w = self._cells.shape
         c = self._to_cells(poly)
         j0 = max(0, int(math.floor(c[:, 0].min())) - 3)
@@ -612,6 +613,21 @@ class FreeSpaceMapper:
         cv2.fillPoly(local, [fixed.reshape(-1, 1, 2)], 1, lineType=cv2.LINE_8, shift=_SHIFT)
         seen = local.astype(bool)
         free = cv2.erode(local, self._margin_kernel, borderValue=0).astype(bool)
+        # Near the cameras the view is bounded by its field of view, not by
+        # matches (none lies nearer than min_range): no wall to keep the
+        # margin from. Eroded, a small body whose cameras sit near its rim
+        # would see no floor beside it.
+        near = (cfg.min_range - cfg.wall_margin) / cfg.resolution
+        if near > 0.0:
+            cc = self._to_cells(cam[None])[0]
+            n = int(math.ceil(near)) + 1
+            a0, a1 = max(i0, int(cc[1]) - n), min(i1, int(cc[1]) + n + 2)
+            b0, b1 = max(j0, int(cc[0]) - n), min(j1, int(cc[0]) + n + 2)
+            if a1 > a0 and b1 > b0:
+                ci, cj = np.mgrid[a0:a1, b0:b1]
+                disc = np.hypot(cj - cc[0], ci - cc[1]) <= near
+                box = (slice(a0 - i0, a1 - i0), slice(b0 - j0, b1 - j0))
+                free[box] |= seen[box] & disc
         window = self._cells[i0:i1, j0:j1]
         shadow = self._shadows(window, seen, (i0, j0), cam, low_pts, poly[1:-1])
         if shadow is not None:

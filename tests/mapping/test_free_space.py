@@ -142,6 +142,26 @@ def test_merging_erodes_old_space_and_keeps_the_footprint(head, cfg) -> None:
     assert isinstance(out.to_gridmap().cells, np.ndarray)
 
 
+@pytest.mark.parametrize("radius", [0.17, 0.325])
+def test_a_turn_on_the_spot_frees_the_floor_around_the_body(head, cfg, radius) -> None:
+    """A body whose cameras sit near its rim (the Create 2's 34 cm) still
+    sees floor beside it: near the cameras the view is bounded by the field
+    of view, not by matches, so it keeps no wall margin there."""
+    mapper = FreeSpaceMapper(cfg, head, body_radius=radius)
+    out = None
+    for k in range(36):
+        out = mapper.update(
+            make_matches(head, wall_ahead(3.0)), SE2(0, 0, math.radians(10 * k)), 0.1 * k
+        )
+    assert out is not None
+    r, c = np.nonzero(np.ones(out.shape, dtype=bool))
+    centres = out.cell_centers(r, c)
+    d = np.linalg.norm(centres, axis=1)
+    ring = d <= radius + 0.1
+    assert np.all(out.free[r[ring], c[ring]]), "floor next to the body is not free"
+    assert not np.any(out.free[r[d > 3.6], c[d > 3.6]]), "free beyond the walls"
+
+
 def test_matches_seen_again_carve_the_free_space(head, cfg) -> None:
     mapper = FreeSpaceMapper(cfg, head, body_radius=0.325)
     mapper.update(make_matches(head, wall_ahead(5.0)), SE2(), 0.0)

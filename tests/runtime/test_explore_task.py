@@ -85,6 +85,16 @@ def test_short_exploration_moves_without_collision_and_coverage_grows() -> None:
     assert 0.0 <= r["model_heading_error_deg_max"] < 5.0
 
 
+def test_a_create2_sized_body_explores_too() -> None:
+    # The Create 2's own 34 cm footprint (config.yaml has Mobi's 65 cm): its
+    # cameras sit near the rim, and after its first look around it still
+    # finds floor beside it to move into.
+    cfg = _config(**{"body.radius": 0.17, "planning.explore.initial_scan_deg": 360.0})
+    r = run_headless(cfg, task="explore", duration=50.0).report
+    assert r["collisions"] == 0
+    assert r["distance_m"] > 1.0
+
+
 def test_same_seed_same_report() -> None:
     a = run_headless(_config(), task="explore", duration=15.0).report
     b = run_headless(_config(), task="explore", duration=15.0).report
