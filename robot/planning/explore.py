@@ -247,6 +247,7 @@ class ExplorePlanner:
         self._doorways = np.zeros((0, 2, 2))
         self._leaves = np.zeros((0, 2, 2))
         self._boxes: list[_Box | None] = []
+        self._segments_in: tuple[object, object, object] = (None, None, None)
 
     def reset(self) -> None:
         """Start over (a new exploration)."""
@@ -277,11 +278,16 @@ class ExplorePlanner:
         """
         check_stage_time("ExplorePlanner.update", t)
         st = self._state
-        self._closed = _segments("closed", closed)
-        self._doorways = _segments("doorways", doorways)
-        self._leaves = _segments("leaves", leaves)
-        # Once per update: every clearance computed in this tick reads them.
-        self._boxes = [passage_box(a, b, self._leaves, self.cfg) for a, b in self._doorways]
+        given = (closed, doorways, leaves)
+        if any(a is not b for a, b in zip(given, self._segments_in, strict=True)):
+            # Once per new wall model (the control ticks between two views
+            # pass the same arrays): every clearance computed until then
+            # reads them.
+            self._closed = _segments("closed", closed)
+            self._doorways = _segments("doorways", doorways)
+            self._leaves = _segments("leaves", leaves)
+            self._boxes = [passage_box(a, b, self._leaves, self.cfg) for a, b in self._doorways]
+            self._segments_in = given
         self._plans = 0
         if st.t0 is None:
             st.t0 = t

@@ -11,6 +11,7 @@ from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 
 from robot.core.camera import Rig
 from robot.core.config import Config
@@ -260,6 +261,7 @@ class ExploreTask:
         self.door_widths = door_widths
         self.last: ExploreStep | None = None
         """The planner's newest step (goal, path, frontiers) for display."""
+        self._segments: tuple[WallModel, tuple[NDArray[np.float64], ...]] | None = None
 
     def update(self, inputs: TaskInputs) -> TaskOutput:
         walls = inputs.layers.get("walls")
@@ -279,25 +281,9 @@ class ExploreTask:
             obstacles.append(FramedGrid(grid.occupied, grid.origin, grid.resolution, to_model))
         closed = doorways = leaves = None
         if isinstance(walls, WallModel):
-            # Any segment may be an open leaf at a jamb (the planner checks).
-            leaves = np.stack([walls.segment_start, walls.segment_end], axis=1)
-            solid = np.isin(walls.segment_kind, (WALL, CLOSED_DOOR))
-            closed = np.stack([walls.segment_start[solid], walls.segment_end[solid]], axis=1)
-            maybe_open = np.isin(walls.segment_kind, (OPEN_DOOR, DOOR))
-            doorways = np.stack(
-                [walls.segment_start[maybe_open], walls.segment_end[maybe_open]], axis=1
-            )
-            if self.door_widths is not None:
-                # Doorway-wide gaps between the segments of a spine are doorways
-                # by their geometry, found or not by the door rules.
-                on = walls.segment_spine >= 0
-                gaps = wall_gaps(
-                    walls.segment_start[on],
-                    walls.segment_end[on],
-                    walls.segment_spine[on],
-                    *self.door_widths,
-                )
-                doorways = np.concatenate([doorways, gaps])
+            if self._segments is None or self._segments[0] is not walls:
+                self._segments = (walls, self._wall_segments(walls))
+            closed, doorways, leaves = self._segments[1]
         step = self.planner.update(
             inputs.t,
             pose,
@@ -311,6 +297,29 @@ class ExploreTask:
         )
         self.last = step
         return TaskOutput(step.command, step.status, step.done, display=step)
+
+    def _wall_segments(self, walls: WallModel) -> tuple[NDArray[np.float64], ...]:
+        """The planner's (closed, doorways, leaves) segments (K, 2, 2) of ``walls``."""
+        # Any segment may be an open leaf at a jamb (the planner checks).
+        leaves = np.stack([walls.segment_start, walls.segment_end], axis=1)
+        solid = np.isin(walls.segment_kind, (WALL, CLOSED_DOOR))
+        closed = np.stack([walls.segment_start[solid], walls.segment_end[solid]], axis=1)
+        maybe_open = np.isin(walls.segment_kind, (OPEN_DOOR, DOOR))
+        doorways = np.stack(
+            [walls.segment_start[maybe_open], walls.segment_end[maybe_open]], axis=1
+        )
+        if self.door_widths is not None:
+            # Doorway-wide gaps between the segments of a spine are doorways
+            # by their geometry, found or not by the door rules.
+            on = walls.segment_spine >= 0
+            gaps = wall_gaps(
+                walls.segment_start[on],
+                walls.segment_end[on],
+                walls.segment_spine[on],
+                *self.door_widths,
+            )
+            doorways = np.concatenate([doorways, gaps])
+        return closed, doorways, leaves
 
 
 def explore_task(config: Config, rng: np.random.Generator) -> ExploreTask:
