@@ -21,7 +21,11 @@ Built here with safety margins the paper leaves implicit:
   not matched, so the boundary keeps to the near range up to the far end's
   ray;
 - the rasterised polygon is shrunk by ``wall_margin`` (the thickness in
-  front of a wall's visible plane, the rasteriser's half cell).
+  front of a wall's visible plane, the rasteriser's half cell), except
+  within ``min_range - wall_margin`` of the reference camera, where no
+  match bounds it (only the field of view's edges do): a body whose cameras
+  sit near its rim (a Create 2's 34 cm) would otherwise see no floor
+  beside it, and find no room to move.
 
 Merging (:class:`FreeSpaceMapper`), as the paper says: the new view plus the
 previous free space shrunk by the motion uncertainty plus the area swept by
