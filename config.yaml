@@ -5,7 +5,7 @@
 # single value with --set key.sub=value (e.g. --set limits.max_speed=0.2).
 
 body:
-  radius: 0.325          # round footprint, 65 cm across
+  radius: 0.325          # round footprint, 65 cm across (Mobi; a bare Create 2 is 0.17, docs/HARDWARE.md)
   height: 1.35           # top of the collision band (the camera head sits at 1.15-1.35)
   wheelbase: 0.235       # iRobot Create 2 wheel separation
   bumper_arc_deg: 180.0  # the bumper covers the front half of the rim
@@ -362,6 +362,7 @@ planning:
     visited_radius: 0.8       # m
     max_retries: 3
     give_up_time: 90.0        # s
+    retry_distance: 0.0       # m: a target whose moves kept stopping is tried once more from this far away (0: never; 2.0: README, stop 17)
     extra_rounds: 1           # tries of the given-up targets before it is done
     settle_time: 2.0          # s (the wall model's start views)
     settle_timeout: 3.0       # s

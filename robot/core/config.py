@@ -954,6 +954,10 @@ class ExploreConfig:
     """Targets tried in turn on one plan when the first step to the best one fails."""
     give_up_time: float = spec(gt=0.0)
     """A target not reached within this is given up, s."""
+    retry_distance: float = spec(ge=0.0, le=100.0)
+    """A target given up because its moves were stopped ``max_retries`` times by
+    the free-space check is tried once more when the robot is this far from
+    where it gave it up, m (0: never)."""
     extra_rounds: int = spec(ge=0, le=100)
     """When nothing is left but given-up targets and used viewpoints, they are
     all tried again this many times (the free space has grown since) before

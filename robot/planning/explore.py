@@ -193,6 +193,11 @@ class _State:
     """Moves towards the current goal stopped by the free-space check."""
     skipped: list[tuple[NDArray[np.float64], NDArray[np.float64]]] = field(default_factory=list)
     """Look points whose path was too tight from where the robot was (point, where)."""
+    blocked_at: list[tuple[NDArray[np.float64], NDArray[np.float64]]] = field(default_factory=list)
+    """Look points given up for moves stopped again and again, and where the
+    robot was (point, where): tried once more from ``retry_distance`` away."""
+    retried: list[NDArray[np.float64]] = field(default_factory=list)
+    """Look points tried once more already."""
     rounds: int = 0
     """Times the given-up targets were tried again."""
     track: list[NDArray[np.float64]] = field(default_factory=list)
@@ -451,8 +456,13 @@ class ExplorePlanner:
             st.goal_since = t
         if st.blocked >= cfg.max_retries:
             # Stopped again and again on the way: look for another target.
-            st.given_up.append((plan.look, cfg.visited_radius))
+            look = plan.look.copy()
+            st.given_up.append((look, cfg.visited_radius))
             st.blocked = 0
+            if cfg.retry_distance > 0.0 and not any(
+                np.linalg.norm(p - look) <= cfg.visited_radius for p in st.retried
+            ):
+                st.blocked_at.append((look, pose.translation.copy()))
         st.plan = plan
         st.move_since = t
         st.checked_t = free.t
@@ -959,6 +969,16 @@ class ExplorePlanner:
         st.skipped = [
             (p, at) for p, at in st.skipped if np.linalg.norm(at - here) < cfg.visited_radius
         ]
+        # What stopped the moves is often where the robot stood (the marks of
+        # the doorway it was in): from elsewhere, a target given up for that
+        # is tried once more.
+        back = [
+            (p, at) for p, at in st.blocked_at if np.linalg.norm(at - here) >= cfg.retry_distance
+        ]
+        if back:
+            st.blocked_at = [(p, at) for p, at in st.blocked_at if not any(p is q for q, _ in back)]
+            st.retried += [p for p, _ in back]
+            st.given_up = [(c, r) for c, r in st.given_up if not any(c is q for q, _ in back)]
         avoid = st.given_up + [(p, cfg.visited_radius) for p, _ in st.skipped]
         if avoid:
             mask = np.zeros(frontier.shape, np.uint8)

@@ -810,3 +810,45 @@ def test_looks_from_farther_when_no_frontier_is_in_sight_near_enough(
     assert bool(goals) == goes, out.status
     for g in goals:
         assert g[0] <= 3.0  # from the room, looking down the strip
+
+
+def test_a_target_given_up_for_stopped_moves_is_tried_once_more_from_afar(config: Config) -> None:
+    """Moves towards the corridor's end stopped again and again: the target is
+    given up, and tried once more only after the robot has gone
+    ``retry_distance`` from where it gave up (what stopped them is often where
+    it stood)."""
+    shape = (40, 200)
+    free = np.zeros(shape, dtype=bool)
+    free[10:30, 2:120] = True  # a corridor 1 m wide to x = 6 m, unseen beyond
+    wall = np.zeros(shape, dtype=bool)
+    wall[9, :] = wall[30, :] = True
+    wall[:, 1] = True
+    fs = make_free(free, 0.0, obstacle=wall, seen=free | wall)
+    planner = no_scan_planner(config, retry_distance=2.0)  # off by default (README, stop 17)
+    cfg = planner.cfg
+    st = planner._state
+    here = SE2(1.0, 1.0, 0.0)
+    st.blocked = cfg.max_retries  # stopped that often on the way
+    planner._plans = 0
+    planner._replan(0.0, here, fs, [])
+    assert len(st.given_up) == 1 and len(st.blocked_at) == 1
+    look = st.given_up[0][0]
+    assert look[0] > 5.0
+    # Nearby it stays given up (the corridor's end is the only frontier).
+    assert planner._plan(SE2(1.0 + 0.5 * cfg.retry_distance, 1.0, 0.0), fs, [])[0] is None
+    afar = SE2(1.0 + cfg.retry_distance + 0.1, 1.0, 0.0)
+    plan, _ = planner._plan(afar, fs, [])
+    assert plan is not None and np.linalg.norm(plan.look - look) < cfg.visited_radius
+    assert not st.blocked_at and len(st.retried) == 1 and not st.given_up
+    # Given up a second time, it stays given up wherever the robot goes.
+    st.blocked = cfg.max_retries
+    planner._plans = 0
+    planner._replan(1.0, afar, fs, [])
+    assert len(st.given_up) == 1 and not st.blocked_at
+    assert planner._plan(SE2(1.0, 1.0, 0.0), fs, [])[0] is None
+    # Off (0): given up for good the first time.
+    off = no_scan_planner(config, retry_distance=0.0)
+    off._state.blocked = cfg.max_retries
+    off._plans = 0
+    off._replan(0.0, here, fs, [])
+    assert len(off._state.given_up) == 1 and not off._state.blocked_at
