@@ -66,6 +66,9 @@ without one, the given-up frontiers and used viewpoints are tried again
 room is the way out, when marks put there since narrowed the doorway; so
 too at once when it has no room to move where it stands) until it has
 looked at a target; when even that finds none it stops: the task is done.
+A target whose first step does not fit keeps it turning to look again
+(not idle), but only for two full turns without a move: then that counts
+as no reachable frontier too.
 A bump stops the robot; the spot is remembered as an obstacle and the robot
 backs off before it replans.
 
@@ -170,6 +173,8 @@ class _State:
     """Rotation the current scan does, rad."""
     idle_rotation: float = 0.0
     """Rotation done since the last plan that found a target, rad."""
+    unplanned_rotation: float = 0.0
+    """Rotation done since the last accepted plan, blocked first steps or not, rad."""
     last_theta: float | None = None
     target_heading: float = 0.0
     fine_heading: bool = False
@@ -280,6 +285,8 @@ class ExplorePlanner:
         :meth:`_passages`). ``leaves`` (L, 2, 2): segments that may be an
         open door's leaf standing at a jamb (the wall model's other segments):
         they bound a doorway's passage beyond its line (:func:`passage_box`).
+        The same array objects as in the last call are taken as unchanged
+        (the task passes one wall model's arrays until the next view).
         """
         check_stage_time("ExplorePlanner.update", t)
         st = self._state
@@ -343,6 +350,7 @@ class ExplorePlanner:
             d = abs(wrap_angle(pose.theta - st.last_theta))
             st.rotated += d
             st.idle_rotation += d
+            st.unplanned_rotation += d
         st.last_theta = pose.theta
 
     def _record_track(self, pose: SE2, spacing: float) -> None:
@@ -415,7 +423,10 @@ class ExplorePlanner:
             plan, reason = self._plan(pose, free, obstacles)
         if reason == "blocked":
             reason = "the next step would leave free space"
-            st.idle_rotation = 0.0  # there is somewhere to go: not done
+            if st.unplanned_rotation < 4.0 * math.pi:
+                st.idle_rotation = 0.0  # there is somewhere to go: not done
+            # Two full turns and every first step still blocked: there is
+            # nowhere to go after all (the idle turn runs on to the end).
         if plan is None:
             st.plan = None
             if st.idle_rotation >= 2.0 * math.pi - 1e-6 and st.rounds < cfg.extra_rounds:
@@ -452,6 +463,7 @@ class ExplorePlanner:
             self._start_scan(math.radians(cfg.scan_step_deg), f"rotating: {reason}")
             return self._step(VelocityCommand(0.0, self.w_max), st.status)
         st.idle_rotation = 0.0
+        st.unplanned_rotation = 0.0
         if st.plan is None or np.linalg.norm(st.plan.goal - plan.goal) > cfg.look_distance:
             st.goal_since = t
         if st.blocked >= cfg.max_retries:

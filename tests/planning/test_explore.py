@@ -852,3 +852,25 @@ def test_a_target_given_up_for_stopped_moves_is_tried_once_more_from_afar(config
     off._plans = 0
     off._replan(0.0, here, fs, [])
     assert len(off._state.given_up) == 1 and not off._state.blocked_at
+
+
+def test_every_first_step_blocked_ends_the_exploration(config: Config) -> None:
+    """A target whose first step never fits keeps the robot turning to look
+    again ("the next step would leave free space"), but not for ever: after
+    two full turns with no move it counts as nowhere to go, and the
+    exploration ends after the turns that follow."""
+    shape = (100, 100)
+    free = np.zeros(shape, dtype=bool)
+    free[10:90, 10:90] = True
+    planner = no_scan_planner(config)
+    planner._plan = lambda *_: (None, "blocked")  # type: ignore[method-assign]
+    drive = Drive(planner, SE2(2.5, 2.5, 0.0), make_free(free, 0.0))
+    turn_s = 2.0 * math.pi / math.radians(config.limits.max_turn_rate_deg)
+    out = drive.step()
+    for _ in range(int(6 * turn_s / drive.dt)):
+        out = drive.step()
+        assert out.command.v == 0.0
+        if out.done:
+            break
+    assert out.done, out.status
+    assert planner._state.unplanned_rotation >= 4.0 * math.pi
