@@ -527,6 +527,11 @@ class WallModelConfig:
     start_heading_sigma_deg: float = spec(gt=0.0, le=30.0)
     """Views count as start views while the odometry heading uncertainty accumulated
     since the start stays below this, degrees (1 sigma)."""
+    direction_min_views: int = spec(ge=1, le=1000)
+    """Views that must agree on the main direction (within 3 sigma of their
+    consensus) to fix it once the robot has left its start pose; until then the
+    robot goes on learning it, each view's error widened by the pose's heading
+    error (count)."""
     heading_correction: bool
     """Correct the odometry heading from the wall directions (the model frame);
     false: the model frame is the odometry frame."""

@@ -296,14 +296,27 @@ def consensus_direction(phi: NDArray[np.float64], var: NDArray[np.float64], peri
     room wall seen through a doorway) would otherwise drag the mean by its
     share of the weight: one view in twenty at 17 degrees moves it by one.
     """
+    return consensus_views(phi, var, period)[0]
+
+
+def consensus_views(
+    phi: NDArray[np.float64], var: NDArray[np.float64], period: float, by_count: bool = False
+) -> tuple[float, int]:
+    """:func:`consensus_direction` and the number of views that agree on it.
+
+    With ``by_count`` the estimate most other views lie near is the mode, not
+    the one with the most weight near it: views from one pose share its
+    error, and two precise views of the wrong line would outweigh twenty
+    views of a wall taken with a less certain heading.
+    """
     w = 1.0 / var
     sd = np.sqrt(var)
     d = _wrap_period(phi[None, :] - phi[:, None], period)  # (K, K): j relative to i
     near = np.abs(d) <= 3.0 * sd[None, :]
-    mode = int(np.argmax((near * w[None, :]).sum(axis=1)))
+    mode = int(np.argmax(near.sum(axis=1) if by_count else (near * w[None, :]).sum(axis=1)))
     keep = near[mode]
     mean = phi[mode] + float(np.sum(w[keep] * d[mode, keep]) / np.sum(w[keep]))
-    return float(mean % period)
+    return float(mean % period), int(np.count_nonzero(keep))
 
 
 def _wrap_period(x: NDArray[np.float64] | float, period: float) -> NDArray[np.float64]:
@@ -1452,8 +1465,8 @@ class WallMapper:
         """
         cfg = self.cfg
         start = self._start_var <= math.radians(cfg.start_heading_sigma_deg) ** 2
-        if not start and self._dir_views:
-            self._freeze_direction()
+        if not start and self._dir_views and self._views_agree():
+            self._freeze_direction(moved=True)
             return
         w = length / (1.0 + (sigma_angle / math.radians(1.0)) ** 2)
         phi, support = main_direction(angle[wall], w[wall], self._period, self._tol)
@@ -1463,18 +1476,36 @@ class WallMapper:
         delta, var = self._line_deviation(phi, groups, q, ray_dir, sigma_r, grow=True)
         if delta is None:
             return
+        if not start:
+            var += float(self._cov[2, 2])  # a view from a drifted heading
         self._dir_views.append(((phi + delta) % self._period, var))
         self._dir_support += float(np.sum(length[wall]))
         if self._dir_support >= cfg.min_direction_support and (
-            not start or self._frames >= cfg.start_views
+            (start and self._frames >= cfg.start_views) or (not start and self._views_agree())
         ):
-            self._freeze_direction()
+            self._freeze_direction(moved=not start)
 
-    def _freeze_direction(self) -> None:
-        self._direction = consensus_direction(
+    def _views_agree(self) -> bool:
+        """Enough views agree on the direction to fix it after the start.
+
+        The start views see the same walls from one pose; once the robot has
+        moved, one view's wall line (people at a table lined up) is no
+        ground to fix the model's axes for good.
+        """
+        _, n = consensus_views(
             np.array([v[0] for v in self._dir_views]),
             np.array([v[1] for v in self._dir_views]),
             self._period,
+            by_count=True,
+        )
+        return n >= self.cfg.direction_min_views
+
+    def _freeze_direction(self, moved: bool = False) -> None:
+        self._direction, _ = consensus_views(
+            np.array([v[0] for v in self._dir_views]),
+            np.array([v[1] for v in self._dir_views]),
+            self._period,
+            by_count=moved,
         )
         self._set_axes()
         if self._start_view is not None:

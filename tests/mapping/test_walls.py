@@ -25,6 +25,7 @@ from robot.mapping.walls import (
     _Spine,
     compass_consensus,
     consensus_direction,
+    consensus_views,
     door_candidates,
     main_direction,
     robust_line,
@@ -111,6 +112,18 @@ def test_consensus_direction_ignores_a_view_that_took_the_wrong_ribbon() -> None
     assert math.degrees(mean) > 1.5
 
 
+def test_consensus_by_count_follows_the_many_views_not_the_precise_few() -> None:
+    """After the start: two precise views of the wrong line (taken at the
+    start pose) against twenty of a wall taken with a less certain heading."""
+    phi = np.radians(np.concatenate([[49.4, 48.1], 2.0 + np.linspace(-1.0, 1.0, 20)]))
+    var = np.radians(np.concatenate([[0.9, 1.0], np.full(20, 6.3)])) ** 2
+    by_weight, _ = consensus_views(phi, var, 0.5 * math.pi)
+    assert math.degrees(by_weight) == pytest.approx(48.8, abs=0.5)
+    by_count, n = consensus_views(phi, var, 0.5 * math.pi, by_count=True)
+    assert math.degrees(by_count) == pytest.approx(2.0, abs=0.1)
+    assert n == 20
+
+
 @settings(max_examples=60, deadline=None)
 @given(st.floats(0.0, 0.5 * math.pi, exclude_max=True), st.integers(0, 2**16))
 def test_consensus_direction_turns_with_its_views(shift: float, seed: int) -> None:
@@ -149,6 +162,34 @@ def test_lone_ribbons_between_objects_fix_no_main_direction(head, cfg) -> None:
     out = feed(WallMapper(cfg, head), head, wall, SE2(), cfg.start_views + 2)
     assert out.main_direction is not None
     assert abs(math.remainder(out.main_direction, 0.5 * math.pi)) < math.radians(0.5)
+
+
+def test_one_view_after_the_start_does_not_fix_the_main_direction(head, cfg) -> None:
+    """The reception room: the start views see no wall line (far walls,
+    people in between), and the first line seen once the robot has moved ran
+    along people at a table, 11 degrees off the walls. One view is no ground
+    to fix the axes for good: the direction waits until views agree, and the
+    walls seen next fix it."""
+    face = 0.75 * np.array([math.cos(math.radians(30.0)), math.sin(math.radians(30.0))])
+    pts, ids = [], []
+    for k, p0 in enumerate(np.array([[2.5, -2.0], [3.5, -0.4], [3.0, 1.0]])):
+        pts += [p0, p0 + face, p0 + 2.4 * face]
+        ids += [k, k, 10 + k]
+    pts_a, ids_a = np.array(pts), np.array(ids)
+    order = image_order(head, pts_a)
+    sim = np.where(ids_a[order][1:] == ids_a[order][:-1], 0.9, 0.1)
+    mapper = WallMapper(cfg, head)
+    out = feed(mapper, head, pts_a, SE2(), cfg.start_views + 2, ribbon_similarity=sim)
+    assert out.main_direction is None
+    moved = SE2(1.0, 1.2, 0.0)  # 1.6 m on: 4.4 degrees of odometry heading error
+    tilt = np.array([math.cos(math.radians(20.0)), math.sin(math.radians(20.0))])
+    people = np.array([[3.0, 1.2]]) + 0.4 * np.arange(4)[:, None] * tilt
+    t0 = 0.1 * (cfg.start_views + 2)
+    out = feed(mapper, head, people, moved, 1, t0=t0, ribbon_similarity=np.full(3, 0.9))
+    assert out.main_direction is None
+    out = feed(mapper, head, hallway_points(moved), moved, cfg.direction_min_views, t0=t0 + 0.1)
+    assert out.main_direction is not None
+    assert abs(math.degrees(math.remainder(out.main_direction, 0.5 * math.pi))) < 1.0
 
 
 def test_main_direction_of_equal_angles_is_their_angle() -> None:
