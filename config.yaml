@@ -298,7 +298,7 @@ mapping:
     obstacle_depth: 0.2       # m behind a seen surface taken as solid
     hit_full_range: 3.0       # m; farther obstacles give evidence falling as 1/range^2 (sim: fewer false cells)
     hit_sigmas: 2.0           # uncertainty region from 2 sigma before the obstacle
-    hit_logodds: 0.85         # largest gain of one reading (p 0.7)
+    hit_logodds: 0.65         # largest gain of one reading (p 0.66)
     miss_logodds: 0.4         # loss of one reading plainly before the obstacle (p 0.4)
     min_evidence: 0.1         # weaker changes are dropped
     evidence_repeats: 4.0     # one reading's change e takes a cell at most to 4 e

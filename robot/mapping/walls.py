@@ -17,6 +17,12 @@ Per stereo pair (:meth:`WallMapper.update`):
    a view that took the wrong ribbon does not drag it), each from its wall
    lines of three matches or more (a lone ribbon between two objects of an
    open floor is no wall), and stays the reference of the model afterwards.
+   When the start views see no such line (an open room, its walls far
+   behind people), the robot goes on learning it as it moves, each view's
+   error widened by the pose's heading error, and fixes it once
+   ``direction_min_views`` views agree on it (counted, not weighted: one
+   line of people at a table, seen once, is no wall); until then the
+   compass alone holds the heading.
 3. Pose correction (the odometry correction by vision of Mobi's companion
    papers), an extended Kalman filter on the robot's pose in the model
    frame: the odometry's translation predicts it, with its turn corrected by

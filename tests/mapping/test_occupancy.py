@@ -294,14 +294,14 @@ def test_an_occlusion_band_adds_no_obstacle_but_a_thin_object_stays(cfg, head) -
 
 def test_far_obstacles_need_more_evidence(cfg, head) -> None:
     """Beyond hit_full_range one reading's obstacle evidence falls as 1/range^2."""
-    near_cfg = dataclasses.replace(cfg, hit_full_range=2.0, max_range=6.0)
+    near_cfg = dataclasses.replace(cfg, hit_full_range=3.0, max_range=6.0)
     far = OccupancyMapper(near_cfg, head)
     grid1 = run(far, fan(4.0), 1)
     full = OccupancyMapper(dataclasses.replace(near_cfg, hit_full_range=100.0), head)
     grid2 = run(full, fan(4.0), 1)
     c = cell(grid1, 4.1, 0.0)
     assert 0.0 < grid1.log_odds[c] < grid2.log_odds[c]
-    assert grid1.log_odds[c] == pytest.approx(grid2.log_odds[c] * (2.0 / 4.0) ** 2, rel=1e-5)
+    assert grid1.log_odds[c] == pytest.approx(grid2.log_odds[c] * (3.0 / 4.0) ** 2, rel=1e-5)
     assert run(far, fan(4.0), 20).occupied[c]  # repeated readings still mark it
 
 
@@ -321,7 +321,7 @@ def test_grid_grows_and_keeps_its_cells(cfg, head) -> None:
     first = run(mapper, fan(1.5), 5)
     assert first.shape == (80, 80)
     hit = first.log_odds[cell(first, 1.52, 0.0)]
-    grown = run(mapper, fan(1.5), 1, SE2(6.0, 3.0, 0.0))
+    grown = run(mapper, fan(1.5), 2, SE2(6.0, 3.0, 0.0))
     assert grown.shape[0] > 80 and grown.shape[1] > 80
     assert grown.log_odds[cell(grown, 1.52, 0.0)] == hit
     assert grown.occupied[cell(grown, 7.52, 3.0)]
