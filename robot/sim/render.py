@@ -296,17 +296,9 @@ class _Scene:
                 ("door", door.surface, round(door.width, 3), round(door.height, 3)),
                 lambda d=door: tx.door_texture(d.surface, d.width, d.height, texel),
             )
-            # The leaf's two faces, half its thickness either side of its line
-            # (the true map and the collisions give it that thickness), and
-            # the narrow face of its free end.
-            along = (leaf[1] - leaf[0]) / float(np.hypot(*(leaf[1] - leaf[0])))
-            off = 0.5 * door.thickness * np.array([-along[1], along[0]])
-            top = min(door.height, ceil)
-            for side in (off, -off):
-                planes.append(
-                    self._plane(leaf[0] + side, leaf[1] + side, 0.0, top, 0.0, tile, 0.0, 1.0)
-                )
-            planes.append(self._plane(leaf[1] + off, leaf[1] - off, 0.0, top, 0.0, tile, 0.0, 1.0))
+            planes.append(
+                self._plane(leaf[0], leaf[1], 0.0, min(door.height, ceil), 0.0, tile, 0.0, 1.0)
+            )
         cyl: list[dict[str, float]] = []
         for p in world.pillars:
             circ = 2 * math.pi * p.radius

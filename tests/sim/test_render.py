@@ -234,30 +234,6 @@ def test_open_door_shows_lintel_above_and_the_room_beyond(config: Config, rig: R
     assert np.all(np.abs(depth[side, u_side] - z) < 1e-4)
 
 
-def test_a_door_leaf_is_seen_at_its_face_half_its_thickness_off_its_line(
-    config: Config, rig: Rig
-) -> None:
-    """A leaf is as thick as the true map and the collisions make it: a closed
-    one is seen at its face, and an open one end-on at its free end's face."""
-    m = rig.stereo.reference.mount
-    k = rig.stereo.intrinsics
-    centre = int(round(k.cx)), int(round(k.cy))
-    z = 4.0
-    wall = cross_wall(m.x + z, 5.0, -5.0)
-    closed = with_door(wall, 5.0 - m.y - 0.5, 1.0, 2.05, 0.0)  # across the camera's column
-    r = Renderer(world_of(wall, doors=(closed,)), rig, quiet(config))
-    face = z - 0.5 * closed.thickness
-    assert r.depth("ref", ORIGIN)[centre[1], centre[0]] == pytest.approx(face, abs=1e-4)
-    # Opened towards the camera by 90 degrees with its free end on the column.
-    opened = dataclasses.replace(closed, offset=5.0 - m.y, open_deg=-90.0)
-    hinge = wall.points[0] + opened.offset * (wall.points[1] - wall.points[0]) / 10.0
-    opened = dataclasses.replace(opened, hinge=(float(hinge[0]), float(hinge[1])))
-    r = Renderer(world_of(wall, doors=(opened,)), rig, quiet(config))
-    leaf = opened.leaf_segment()
-    end = float(np.min(leaf[:, 0])) - m.x
-    assert r.depth("ref", ORIGIN)[centre[1], centre[0]] == pytest.approx(end, abs=1e-3)
-
-
 # --------------------------------------------------------------------------- objects
 
 
