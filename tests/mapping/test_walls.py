@@ -140,11 +140,10 @@ def test_consensus_direction_turns_with_its_views(shift: float, seed: int) -> No
     assert abs(math.remainder(base, period)) < math.radians(0.5)
 
 
-def test_lone_ribbons_between_objects_fix_no_main_direction(head, cfg) -> None:
-    """An open floor's furniture: faces of isolated objects, all at 30
-    degrees, each one ribbon between two edges, with another object's corner
-    on its line. They line up, but they are no wall: the start views leave
-    the main direction open."""
+def open_floor_furniture(head: TrinocularHead) -> tuple[np.ndarray, np.ndarray]:
+    """Faces of three isolated objects at 30 degrees, each one ribbon between
+    two edges, with another object's corner on its line: points (robot frame)
+    and ribbon similarities (alike on a face only)."""
     face = 0.75 * np.array([math.cos(math.radians(30.0)), math.sin(math.radians(30.0))])
     pts, ids = [], []
     for k, p0 in enumerate(np.array([[2.5, -2.0], [3.5, -0.4], [3.0, 1.0]])):
@@ -152,7 +151,15 @@ def test_lone_ribbons_between_objects_fix_no_main_direction(head, cfg) -> None:
         ids += [k, k, 10 + k]
     pts_a, ids_a = np.array(pts), np.array(ids)
     order = image_order(head, pts_a)
-    sim = np.where(ids_a[order][1:] == ids_a[order][:-1], 0.9, 0.1)
+    return pts_a, np.where(ids_a[order][1:] == ids_a[order][:-1], 0.9, 0.1)
+
+
+def test_lone_ribbons_between_objects_fix_no_main_direction(head, cfg) -> None:
+    """An open floor's furniture: faces of isolated objects, all at 30
+    degrees, each one ribbon between two edges, with another object's corner
+    on its line. They line up, but they are no wall: the start views leave
+    the main direction open."""
+    pts_a, sim = open_floor_furniture(head)
     out = feed(
         WallMapper(cfg, head), head, pts_a, SE2(), cfg.start_views + 2, ribbon_similarity=sim
     )
@@ -170,14 +177,7 @@ def test_one_view_after_the_start_does_not_fix_the_main_direction(head, cfg) -> 
     along people at a table, 11 degrees off the walls. One view is no ground
     to fix the axes for good: the direction waits until views agree, and the
     walls seen next fix it."""
-    face = 0.75 * np.array([math.cos(math.radians(30.0)), math.sin(math.radians(30.0))])
-    pts, ids = [], []
-    for k, p0 in enumerate(np.array([[2.5, -2.0], [3.5, -0.4], [3.0, 1.0]])):
-        pts += [p0, p0 + face, p0 + 2.4 * face]
-        ids += [k, k, 10 + k]
-    pts_a, ids_a = np.array(pts), np.array(ids)
-    order = image_order(head, pts_a)
-    sim = np.where(ids_a[order][1:] == ids_a[order][:-1], 0.9, 0.1)
+    pts_a, sim = open_floor_furniture(head)
     mapper = WallMapper(cfg, head)
     out = feed(mapper, head, pts_a, SE2(), cfg.start_views + 2, ribbon_similarity=sim)
     assert out.main_direction is None
