@@ -293,6 +293,10 @@ def main_direction(
     return float(mean), float(np.sum(w[near]))
 
 
+_MAX_DIRECTION_VIEWS = 400
+"""Views kept while the main direction is still being learned (the oldest go)."""
+
+
 def consensus_direction(phi: NDArray[np.float64], var: NDArray[np.float64], period: float) -> float:
     """The direction most views agree on: the weighted mean of the estimates
     ``phi`` (K,) (rad, modulo ``period``) of variance ``var`` (K,) that lie
@@ -1485,6 +1489,8 @@ class WallMapper:
         if not start:
             var += float(self._cov[2, 2])  # a view from a drifted heading
         self._dir_views.append(((phi + delta) % self._period, var))
+        if len(self._dir_views) > _MAX_DIRECTION_VIEWS:
+            del self._dir_views[0]  # a floor without walls: keep the consensus cheap
         self._dir_support += float(np.sum(length[wall]))
         if self._dir_support >= cfg.min_direction_support and (
             (start and self._frames >= cfg.start_views) or (not start and self._views_agree())

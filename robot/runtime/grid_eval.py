@@ -39,15 +39,15 @@ Diagnostics (``grid_diagnostics``): a wall's face lies half its thickness
 from its centre line, which need not be on a cell boundary: the cell a face
 cuts by a centimetre or two is occupied in the true map though nearly all of
 it is free floor the cameras see (the hallway's 12 cm walls on the cell
-grid: 1 cm of each 5 cm cell along them), and the renderer draws door
-leaves as planes on their centre lines, while the true map gives them their
-thickness. The same scores against a true map with zero-thickness walls and leaves
-(``thin_walls``) show the mapping without those cells. ``recall_by_view_m``
-splits the true-pose recall by the nearest distance a seen obstacle cell was
-viewed from. When the wall model runs, ``model_pose`` scores a third grid
-built at its corrected pose (the model frame equals the odometry frame at
-the start); ``odometry_pose`` scores one built at the raw odometry pose
-(what the grid would be without any correction).
+grid: 1 cm of each 5 cm cell along them), and the renderer draws door leaves
+as planes on their centre lines, while the true map gives them their
+thickness. The same scores against a true map with zero-thickness walls and
+leaves (``thin_walls``) show the mapping without those cells.
+``recall_by_view_m`` splits the true-pose recall by the nearest distance a
+seen obstacle cell was viewed from. When the wall model runs, ``model_pose``
+scores a third grid built at its corrected pose (the model frame equals the
+odometry frame at the start); ``odometry_pose`` scores one built at the raw
+odometry pose (what the grid would be without any correction).
 """
 
 from __future__ import annotations

@@ -192,6 +192,18 @@ def test_one_view_after_the_start_does_not_fix_the_main_direction(head, cfg) -> 
     assert abs(math.degrees(math.remainder(out.main_direction, 0.5 * math.pi))) < 1.0
 
 
+def test_views_kept_while_learning_the_direction_on_the_move_are_bounded(head, cfg) -> None:
+    """A floor whose views never agree keeps learning, on the newest views."""
+    never = dataclasses.replace(cfg, direction_min_views=1000)
+    mapper = WallMapper(never, head)
+    pts, sim = open_floor_furniture(head)
+    feed(mapper, head, pts, SE2(), 2, ribbon_similarity=sim)
+    moved = SE2(1.0, 1.2, 0.0)
+    out = feed(mapper, head, hallway_points(moved), moved, 450, t0=0.2)
+    assert out.main_direction is None
+    assert 0 < len(mapper._dir_views) <= 400
+
+
 def test_main_direction_of_equal_angles_is_their_angle() -> None:
     """Equal angles make the smoothed histogram flat over the kernel: the
     peak is the plateau's middle, not its first bin a tolerance off."""
