@@ -747,6 +747,8 @@ class WallMapper:
         self._anchor_turn = 0.0
         self._dir_views: list[tuple[float, float]] = []
         """Each start view's main direction (rad, folded) and its variance."""
+        self._dir_by_count: tuple[float, int] = (0.0, 0)
+        """The views' consensus by count and how many agree on it (kept with the views)."""
         self._dir_support = 0.0
         self._spines: list[_Spine] = []
         self._doors: list[_Door] = []
@@ -1475,8 +1477,8 @@ class WallMapper:
         """
         cfg = self.cfg
         start = self._start_var <= math.radians(cfg.start_heading_sigma_deg) ** 2
-        if not start and self._dir_views and self._views_agree():
-            self._freeze_direction(moved=True)
+        if not start and self._views_agree():
+            self._freeze_direction(self._dir_by_count[0])
             return
         w = length / (1.0 + (sigma_angle / math.radians(1.0)) ** 2)
         phi, support = main_direction(angle[wall], w[wall], self._period, self._tol)
@@ -1491,11 +1493,23 @@ class WallMapper:
         self._dir_views.append(((phi + delta) % self._period, var))
         if len(self._dir_views) > _MAX_DIRECTION_VIEWS:
             del self._dir_views[0]  # a floor without walls: keep the consensus cheap
+        self._dir_by_count = self._consensus(by_count=True)
         self._dir_support += float(np.sum(length[wall]))
-        if self._dir_support >= cfg.min_direction_support and (
-            (start and self._frames >= cfg.start_views) or (not start and self._views_agree())
-        ):
-            self._freeze_direction(moved=not start)
+        if self._dir_support < cfg.min_direction_support:
+            return
+        if start and self._frames >= cfg.start_views:
+            self._freeze_direction(self._consensus(by_count=False)[0])
+        elif not start and self._views_agree():
+            self._freeze_direction(self._dir_by_count[0])
+
+    def _consensus(self, by_count: bool) -> tuple[float, int]:
+        """:func:`consensus_views` of the views collected so far."""
+        return consensus_views(
+            np.array([v[0] for v in self._dir_views]),
+            np.array([v[1] for v in self._dir_views]),
+            self._period,
+            by_count=by_count,
+        )
 
     def _views_agree(self) -> bool:
         """Enough views agree on the direction to fix it after the start.
@@ -1504,21 +1518,10 @@ class WallMapper:
         moved, one view's wall line (people at a table lined up) is no
         ground to fix the model's axes for good.
         """
-        _, n = consensus_views(
-            np.array([v[0] for v in self._dir_views]),
-            np.array([v[1] for v in self._dir_views]),
-            self._period,
-            by_count=True,
-        )
-        return n >= self.cfg.direction_min_views
+        return self._dir_by_count[1] >= self.cfg.direction_min_views
 
-    def _freeze_direction(self, moved: bool = False) -> None:
-        self._direction, _ = consensus_views(
-            np.array([v[0] for v in self._dir_views]),
-            np.array([v[1] for v in self._dir_views]),
-            self._period,
-            by_count=moved,
-        )
+    def _freeze_direction(self, direction: float) -> None:
+        self._direction = direction
         self._set_axes()
         if self._start_view is not None:
             self._anchor_cam, self._anchor = self._start_view
