@@ -282,6 +282,7 @@ mapping:
     carve_max_sigma: 0.1      # m
     carve_depth: 0.2          # m behind a well localised match (a wall's body)
     confirm_views: 2          # views whose matches mark a cell before a doorway passage gives way to it
+    strong_free_views: 0      # views: strongly free cells yield only to repeated solid evidence (0: to anything; README, stop 19)
     confirm_range: 3.0        # m: only matches this near confirm (heading error moves far ones)
     initial_size: 20.0        # m
     grow_margin: 5.0          # m

@@ -727,6 +727,14 @@ class FreeSpaceConfig:
     count: what a doorway passage of the planner gives way to only once
     confirmed (one stray match does not shut a room; a real object is matched
     in every view)."""
+    strong_free_views: int = spec(ge=0, le=255)
+    """A cell seen free in this many views (or under the robot's body) is
+    strongly free: solid evidence takes its free space only once the cell
+    has been marked solid in ``confirm_views`` views since it was last seen
+    free, and a closing ribbon never takes floor the body has covered.
+    Weaker free space gives way to any well localised match or closing
+    ribbon (an earlier view from a worse pose). 0: everything gives way at
+    once."""
     confirm_range: float = spec(gt=0.0, le=20.0)
     """Only matches this near the camera confirm an obstacle, m: farther ones
     move with the pose's heading error (1 degree is 5 cm at 3 m), more than a

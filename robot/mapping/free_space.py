@@ -36,7 +36,17 @@ uncertainty accumulates with the distance driven and the angle turned
 the old free space is eroded by one cell, so a region is shrunk by the
 uncertainty accumulated since it was last seen. Matches seen again carve
 their surroundings out of the free space (a later view corrects an earlier
-wrong one).
+wrong one), and so do the closing ribbons between them, but not
+everywhere alike. Floor seen free in ``strong_free_views`` views, and
+floor the robot's body has covered, is strongly free: solid evidence takes
+it only when the cell has been marked solid in ``confirm_views`` views
+since it was last seen free (a mismatch is rarely repeated; a real object
+is matched in every view), and a closing ribbon, an assumption between two
+matches, never takes floor the body has covered (a match seen again does:
+someone standing there). Otherwise one view's stray match and its ribbons
+cut a corridor for good, and the ribbon across a doorway seen from inside
+a room (the plain wall across the corridor) shuts the way the robot came
+in.
 
 Every well localised match also clears the free space ``carve_depth`` behind
 it along its ray: behind a seen surface lies its solid body (a wall's
@@ -463,6 +473,10 @@ class FreeSpaceMapper:
         self._cells: NDArray[np.uint8] | None = None
         self._low_hits: NDArray[np.uint8] | None = None
         self._match_hits: NDArray[np.uint8] | None = None
+        self._free_views: NDArray[np.uint8] | None = None
+        self._traversed: NDArray[np.uint8] | None = None
+        self._solid_hits: NDArray[np.uint8] | None = None
+        self._view_solid = np.zeros(0, dtype=np.int64)
         self._low_pose: SE2 | None = None
         self._origin = (0.0, 0.0)
         self._last: SE2 | None = None
@@ -500,6 +514,7 @@ class FreeSpaceMapper:
                 ref = self.head.reference.mount
                 self._add_low(low_pts, low[1], pose.apply(np.array([[ref.x, ref.y]]))[0])
             low_pts = _along(low_pts, low[1], cfg.resolution)
+        self._view_solid = np.zeros(0, dtype=np.int64)
         if view is not None:
             ref = self.head.reference.mount
             cam = pose.apply(np.array([[ref.x, ref.y]]))[0]
@@ -531,6 +546,9 @@ class FreeSpaceMapper:
             self._cells = np.zeros((h, w), dtype=np.uint8)
             self._low_hits = np.zeros((h, w), dtype=np.uint8)
             self._match_hits = np.zeros((h, w), dtype=np.uint8)
+            self._free_views = np.zeros((h, w), dtype=np.uint8)
+            self._traversed = np.zeros((h, w), dtype=np.uint8)
+            self._solid_hits = np.zeros((h, w), dtype=np.uint8)
             return
         h, w = self._cells.shape
         ox, oy = self._origin
@@ -555,6 +573,7 @@ class FreeSpaceMapper:
         if left == rightw == below == above == 0:
             return
         assert self._low_hits is not None and self._match_hits is not None
+        assert self._free_views is not None
 
         def grow_(old: NDArray[np.uint8]) -> NDArray[np.uint8]:
             out = np.zeros((h + below + above, w + left + rightw), dtype=np.uint8)
@@ -564,6 +583,9 @@ class FreeSpaceMapper:
         self._cells = grow_(self._cells)
         self._low_hits = grow_(self._low_hits)
         self._match_hits = grow_(self._match_hits)
+        self._free_views = grow_(self._free_views)
+        self._traversed = grow_(self._traversed)
+        self._solid_hits = grow_(self._solid_hits)
         self._origin = (ox - left * res, oy - below * res)
 
     def _to_cells(self, pts: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -639,17 +661,33 @@ class FreeSpaceMapper:
             window[stale] &= ~FREE
             seen &= ~hidden
             free &= ~hidden
-        window[seen] = (window[seen] | SEEN) & ~(OBSTACLE | RIBBON | CONFIRMED)
-        assert self._match_hits is not None
-        self._match_hits[i0:i1, j0:j1][seen] = 0
-        window[free] |= FREE
-        window[(window & LOW) > 0] &= ~FREE
-        # The view's solid segments are obstacle evidence.
+        # The view's solid segments (closing ribbons) are obstacle evidence.
+        ribbon = np.zeros(0, dtype=np.int64)
         if solid.shape[0]:
             cc = self._to_cells(solid.reshape(-1, 2)).reshape(-1, 2, 2)
             fc = np.round(cc * (1 << _SHIFT)).astype(np.int32)
-            for a, b in fc:
-                self._obstacle_line(a, b)
+            ribbon = np.unique(np.concatenate([self._ribbon_cells(a, b) for a, b in fc]))
+        window[seen] = (window[seen] | SEEN) & ~(OBSTACLE | RIBBON | CONFIRMED)
+        assert self._match_hits is not None and self._solid_hits is not None
+        assert self._free_views is not None
+        self._match_hits[i0:i1, j0:j1][seen] = 0
+        # The ribbons lie on the view's own boundary: seen, but not seen free.
+        keep = self._solid_hits.reshape(-1)[ribbon]
+        self._solid_hits[i0:i1, j0:j1][seen] = 0
+        self._solid_hits.reshape(-1)[ribbon] = keep
+        # A view that marks a cell with its own ribbon has not seen it free.
+        counted = free.copy()
+        ri, rj = np.divmod(ribbon, self._cells.shape[1])
+        mine = (ri >= i0) & (ri < i1) & (rj >= j0) & (rj < j1)
+        counted[ri[mine] - i0, rj[mine] - j0] = False
+        views = self._free_views[i0:i1, j0:j1]
+        views[counted] = np.minimum(views[counted], 254) + 1
+        window[free] |= FREE
+        window[(window & LOW) > 0] &= ~FREE
+        cells = self._cells.reshape(-1)
+        cells[ribbon[(cells[ribbon] & OBSTACLE) == 0]] |= RIBBON
+        cells[ribbon] |= OBSTACLE
+        self._view_solid = ribbon
 
     def _shadows(
         self,
@@ -723,9 +761,9 @@ class FreeSpaceMapper:
         stale[ci, cj] = (r > near_known[k]) & (r <= near_known[k] + cfg.low_shadow_depth)
         return hidden, stale
 
-    def _obstacle_line(self, a: NDArray[np.int32], b: NDArray[np.int32]) -> None:
-        """Set OBSTACLE along a closing ribbon (fixed-point cell coordinates),
-        keeping other flags: RIBBON too where no match marked the cell."""
+    def _ribbon_cells(self, a: NDArray[np.int32], b: NDArray[np.int32]) -> NDArray[np.int64]:
+        """Flat raster indices of the cells along a closing ribbon (fixed-point
+        cell coordinates), two cells wide."""
         assert self._cells is not None
         h, w = self._cells.shape
         x0, y0 = int(min(a[0], b[0])) >> _SHIFT, int(min(a[1], b[1])) >> _SHIFT
@@ -733,16 +771,13 @@ class FreeSpaceMapper:
         j0, i0 = max(0, x0 - 2), max(0, y0 - 2)
         j1, i1 = min(w, x1 + 3), min(h, y1 + 3)
         if j1 <= j0 or i1 <= i0:
-            return
+            return np.zeros(0, dtype=np.int64)
         mask = np.zeros((i1 - i0, j1 - j0), dtype=np.uint8)
         off = np.array([j0 << _SHIFT, i0 << _SHIFT], dtype=np.int32)
         pa, pb = a - off, b - off
         cv2.line(mask, (int(pa[0]), int(pa[1])), (int(pb[0]), int(pb[1])), 1, 2, cv2.LINE_8, _SHIFT)
-        window = self._cells[i0:i1, j0:j1]
-        hit = mask.astype(bool)
-        fresh = hit & ((window & OBSTACLE) == 0)
-        window[hit] = (window[hit] | OBSTACLE) & ~FREE
-        window[fresh] |= RIBBON
+        hi, hj = np.nonzero(mask)
+        return (hi + i0).astype(np.int64) * w + (hj + j0)
 
     def _new_low_view(self, pose: SE2) -> bool:
         """Low obstacles count once per viewpoint: the same view repeats its
@@ -801,11 +836,15 @@ class FreeSpaceMapper:
         self._cells[low] = (self._cells[low] | LOW) & ~FREE
 
     def _carve(self, matches: EdgeMatches, pose: SE2) -> None:
-        """Matches are solid: clear the free space around the well localised ones."""
-        assert self._cells is not None
+        """Matches are solid: mark the cells around the well localised ones, and
+        take their free space (and behind them) where it yields (:meth:`_yields`),
+        with the view's closing ribbons."""
+        assert self._cells is not None and self._match_hits is not None
+        assert self._free_views is not None
         cfg = self.cfg
         good = matches.depth_sigma <= cfg.carve_max_sigma
         if not np.any(good):
+            self._take(self._view_solid, ribbon=True)
             return
         pts = pose.apply(matches.points[good, :2])
         c = self._to_cells(pts)
@@ -822,20 +861,31 @@ class FreeSpaceMapper:
         ref = self.head.reference.mount
         rng = np.hypot(matches.points[good, 0] - ref.x, matches.points[good, 1] - ref.y)
         near = np.broadcast_to((rng <= cfg.confirm_range)[:, None], inside.shape)[inside]
-        ci, cj = ci[inside], cj[inside]
-        self._cells[ci, cj] = (self._cells[ci, cj] & ~(FREE | RIBBON)) | OBSTACLE
-        assert self._match_hits is not None
+        owner = np.broadcast_to(np.arange(pts.shape[0])[:, None], inside.shape)[inside]
+        flat_all = ci[inside] * w + cj[inside]
+        cells = self._cells.reshape(-1)
         # Near matches confirm, once per view however many cover a cell (far
         # ones move with the heading's error: 1 degree is 5 cm at 3 m).
-        flat = np.unique(ci[near] * w + cj[near])
+        flat = np.unique(flat_all[near])
         hits = self._match_hits.reshape(-1)
         hits[flat] = np.minimum(hits[flat], 254) + 1
-        sure = flat[hits[flat] >= cfg.confirm_views]
-        self._cells.reshape(-1)[sure] |= CONFIRMED
+        cells[flat[hits[flat] >= cfg.confirm_views]] |= CONFIRMED
+        cells[flat_all] = (cells[flat_all] & ~RIBBON) | OBSTACLE
+        # Matches of every range and the closing ribbons count once per view
+        # towards taking free space many views saw.
+        self._take(np.unique(flat_all))
+        self._take(np.setdiff1d(self._view_solid, flat_all), ribbon=True)
+        yields = self._yields(flat_all)
         if cfg.carve_depth <= 0.0:
             return
         # Behind a seen surface lies its solid body, not free space (what an
-        # earlier view from a less well known pose may have put there).
+        # earlier view from a less well known pose may have put there): behind
+        # the matches whose own cells gave way.
+        carved = np.zeros(pts.shape[0], dtype=bool)
+        carved[owner[yields]] = True
+        if not np.any(carved):
+            return
+        pts = pts[carved]
         cam = pose.apply(np.array([[ref.x, ref.y]]))[0]
         ray = pts - cam
         unit = ray / np.maximum(np.linalg.norm(ray, axis=1), 1e-9)[:, None]
@@ -843,8 +893,44 @@ class FreeSpaceMapper:
         behind = pts[:, None, :] + unit[:, None, :] * s[None, :, None]
         cb = self._to_cells(behind.reshape(-1, 2))
         bi, bj = np.rint(cb[:, 1]).astype(np.int64), np.rint(cb[:, 0]).astype(np.int64)
-        inside = (bi >= 0) & (bi < h) & (bj >= 0) & (bj < w)
-        self._cells[bi[inside], bj[inside]] &= ~FREE
+        ok = (bi >= 0) & (bi < h) & (bj >= 0) & (bj < w)
+        back = bi[ok] * w + bj[ok]
+        cells[back] &= ~FREE
+        self._free_views.reshape(-1)[back] = 0
+
+    def _take(self, flat: NDArray[np.int64], ribbon: bool = False) -> None:
+        """This view marked these cells (flat indices, unique) solid, by a
+        match or (``ribbon``) by a closing ribbon only: count it, and take
+        their free space where they yield (:meth:`_yields`; a ribbon, an
+        assumption between two matches, never where the body has been)."""
+        assert self._cells is not None and self._solid_hits is not None
+        assert self._free_views is not None
+        hits = self._solid_hits.reshape(-1)
+        hits[flat] = np.minimum(hits[flat], 254) + 1
+        yields = self._yields(flat)
+        if ribbon:
+            assert self._traversed is not None
+            yields &= self._traversed.reshape(-1)[flat] == 0
+        gone = flat[yields]
+        self._cells.reshape(-1)[gone] &= ~FREE
+        self._free_views.reshape(-1)[gone] = 0
+
+    def _weak(self, flat: NDArray[np.int64]) -> NDArray[np.bool_]:
+        """Which raster cells (flat indices) were seen free in fewer than
+        ``strong_free_views`` views (all of them when that is 0)."""
+        assert self._free_views is not None
+        n = self.cfg.strong_free_views
+        if n <= 0:
+            return np.ones(flat.shape, dtype=bool)
+        return self._free_views.reshape(-1)[flat] < n
+
+    def _yields(self, flat: NDArray[np.int64]) -> NDArray[np.bool_]:
+        """Which raster cells (flat indices) give their free space to a match:
+        the weak ones (:meth:`_weak`), and those marked solid (by a match or a
+        closing ribbon) in ``confirm_views`` views since last seen free."""
+        assert self._solid_hits is not None
+        repeated = self._solid_hits.reshape(-1)[flat] >= self.cfg.confirm_views
+        return self._weak(flat) | repeated
 
     def _add_footprint(self, pose: SE2) -> None:
         assert self._cells is not None
@@ -861,8 +947,16 @@ class FreeSpaceMapper:
         far = np.hypot(np.abs(jj - c[0]) + 0.5, np.abs(ii - c[1]) + 0.5) <= r
         window = self._cells[i0:i1, j0:j1]
         window[far] = (window[far] | FREE | SEEN) & ~(OBSTACLE | LOW | RIBBON | CONFIRMED)
-        assert self._match_hits is not None
+        assert self._match_hits is not None and self._solid_hits is not None
         self._match_hits[i0:i1, j0:j1][far] = 0
+        self._solid_hits[i0:i1, j0:j1][far] = 0
+        # Where the body has been is floor: strongly free, and no ribbon (an
+        # assumption) takes it.
+        assert self._free_views is not None and self._traversed is not None
+        views = self._free_views[i0:i1, j0:j1]
+        views[far] = np.maximum(views[far], self.cfg.strong_free_views)
+        if self.cfg.strong_free_views > 0:
+            self._traversed[i0:i1, j0:j1][far] = 1
 
     def _message(self, pose: SE2) -> FreeSpace:
         assert self._cells is not None

@@ -203,6 +203,78 @@ def test_an_obstacle_is_confirmed_by_a_second_view_until_seen_free(head, cfg) ->
     assert flags & OBSTACLE and not flags & CONFIRMED
 
 
+def test_a_stray_match_does_not_cut_free_space_many_views_saw(head, cfg) -> None:
+    """Floor seen free in ``strong_free_views`` views keeps its free space
+    against one view's match and its closing ribbon (a mismatch would cut a
+    corridor in two). The second view that marks it takes it, matches and
+    ribbon alike. Floor seen free in fewer views gives way to the first
+    match and to the ribbon (an earlier view from a worse pose)."""
+    assert cfg.confirm_views == 2
+    cfg = dataclasses.replace(cfg, strong_free_views=3)
+    stray = make_matches(head, np.array([[2.0, 0.1], [2.0, -0.1]]))
+
+    def ribbon(out: FreeSpace) -> list[int]:
+        """The flags of the ribbon's cells on the line between the two matches."""
+        row = [_flags_at(out, (x, 0.0)) for x in np.arange(1.8, 2.0, 0.01)]
+        return [f for f in row if f & RIBBON]
+
+    mapper = FreeSpaceMapper(cfg, head, body_radius=0.325)
+    for k in range(cfg.strong_free_views):
+        mapper.update(make_matches(head, wall_ahead(5.0)), SE2(), 0.1 * k)
+    out = mapper.update(stray, SE2(), 1.0)
+    once = _flags_at(out, (2.0, 0.1))
+    assert once & OBSTACLE and once & FREE and not once & CONFIRMED
+    # The closing ribbon to its neighbour (0.2 m: too narrow to pass) is marked.
+    assert ribbon(out) and all(f & OBSTACLE and f & FREE for f in ribbon(out))
+    out = mapper.update(stray, SE2(), 1.1)
+    twice = _flags_at(out, (2.0, 0.1))
+    assert twice & CONFIRMED and not twice & FREE
+    assert ribbon(out) and not any(f & FREE for f in ribbon(out))
+
+    weak = FreeSpaceMapper(cfg, head, body_radius=0.325)
+    for k in range(cfg.strong_free_views - 1):
+        weak.update(make_matches(head, wall_ahead(5.0)), SE2(), 0.1 * k)
+    out = weak.update(stray, SE2(), 1.0)
+    first = _flags_at(out, (2.0, 0.1))
+    assert first & OBSTACLE and not first & (FREE | CONFIRMED)
+    assert ribbon(out) and not any(f & FREE for f in ribbon(out))
+    # With strong_free_views 0 (config.yaml's) every match removes free space at once.
+    any_match = FreeSpaceMapper(dataclasses.replace(cfg, strong_free_views=0), head, 0.325)
+    for k in range(5):
+        any_match.update(make_matches(head, wall_ahead(5.0)), SE2(), 0.1 * k)
+    assert not _flags_at(any_match.update(stray, SE2(), 1.0), (2.0, 0.1)) & FREE
+
+
+def test_the_floor_under_the_body_is_strongly_free(head, cfg) -> None:
+    """Where the robot has stood, a closing ribbon seen later (the plain wall
+    across the corridor, seen through the doorway it came in by) does not
+    take the free space, however often it is seen; matches seen again do
+    (someone standing there)."""
+    cfg = dataclasses.replace(cfg, strong_free_views=3)
+    mapper = FreeSpaceMapper(cfg, head, body_radius=0.325)
+    # The floor ahead seen free in many views, then stood on at x = 2 (a view
+    # of one match: the footprint only); then the robot backs off.
+    for k in range(cfg.strong_free_views):
+        mapper.update(make_matches(head, wall_ahead(5.0)), SE2(), -1.0 + 0.1 * k)
+    assert (
+        _flags_at(mapper.update(make_matches(head, wall_ahead(5.0)), SE2(), -0.5), (1.95, 0.6))
+        & FREE
+    )
+    mapper.update(make_matches(head, wall_ahead(5.0)[:1]), SE2(2.0, 0.0, 0.0), 0.0)
+    across = make_matches(head, np.array([[2.0, 0.15], [2.0, -0.15]]), ribbon_similarity=0.95)
+    for k in range(4):
+        out = mapper.update(across, SE2(), 0.1 + 0.1 * k)
+    under = _flags_at(out, (1.95, 0.0))
+    assert under & RIBBON and under & FREE
+    assert not _flags_at(out, (2.0, 0.15)) & FREE
+    # Off the footprint, a ribbon seen again takes even strongly free floor.
+    aside = make_matches(head, np.array([[2.0, 0.75], [2.0, 0.45]]), ribbon_similarity=0.95)
+    for k in range(4):
+        out = mapper.update(aside, SE2(), 1.0 + 0.1 * k)
+    beside = _flags_at(out, (1.95, 0.6))
+    assert beside & RIBBON and not beside & FREE
+
+
 def test_a_closing_ribbon_is_marked_as_only_a_ribbon(head, cfg) -> None:
     """A wall of two matches 1.2 m apart, alike in both images: the ribbon
     between them closes the view (OBSTACLE) and nothing but the ribbon marks
