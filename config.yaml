@@ -283,6 +283,10 @@ mapping:
     carve_depth: 0.2          # m behind a well localised match (a wall's body)
     confirm_views: 2          # views whose matches mark a cell before a doorway passage gives way to it
     strong_free_views: 0      # views: strongly free cells yield only to repeated solid evidence (0: to anything; README, stop 19)
+    verify_baseline: 0.0      # m: solid evidence verified by a view this far away (0: off; README, stop 20)
+    verify_views: 20          # views kept for the parallax check
+    verify_tolerance: 0.03    # m (+ verify_sigmas depth sigmas)
+    verify_sigmas: 2.0
     confirm_range: 3.0        # m: only matches this near confirm (heading error moves far ones)
     initial_size: 20.0        # m
     grow_margin: 5.0          # m

@@ -735,6 +735,22 @@ class FreeSpaceConfig:
     Weaker free space gives way to any well localised match or closing
     ribbon (an earlier view from a worse pose). 0: everything gives way at
     once."""
+    verify_baseline: float = spec(ge=0.0, le=2.0)
+    """Solid evidence is verified by parallax: a well localised match counts
+    towards taking strong free space (and confirming an obstacle) only when a
+    view whose reference camera stood at least this far away, among the last
+    ``verify_views``, had a match of the same sign where this one lies, m. A
+    false edge where a far edge meets a near occluder (a jamb) slides as the
+    cameras move; a real edge stays. Closing ribbons count only between two
+    verified matches. 0: every match and ribbon counts (no verification)."""
+    verify_views: int = spec(ge=1, le=255)
+    """Views kept for the parallax check, count (10 Hz: 2 s with 20)."""
+    verify_tolerance: float = spec(ge=0.0, le=1.0)
+    """A match is found again within this distance plus ``verify_sigmas``
+    times the two matches' combined depth sigma, m (the pose's drift between
+    the two views)."""
+    verify_sigmas: float = spec(ge=0.0, le=10.0)
+    """Depth sigmas of the parallax check's tolerance, count."""
     confirm_range: float = spec(gt=0.0, le=20.0)
     """Only matches this near the camera confirm an obstacle, m: farther ones
     move with the pose's heading error (1 degree is 5 cm at 3 m), more than a

@@ -245,6 +245,9 @@ class ViewPolygon:
     slanted wall. Marked solid, either would close the doorway and cut the
     room's free space seen through it; a slanted wall is seen again from
     elsewhere without the jump."""
+    solid_pair: NDArray[np.intp]
+    """(M,) for each ``solid`` segment, the index k of the match pair (k, k+1)
+    whose ribbon it belongs to."""
 
 
 def view_polygon(
@@ -290,6 +293,7 @@ def view_polygon(
     convex = (occ[:-1] > 0) | (occ[1:] < 0)
     chain: list[NDArray[np.float64]] = [v[0:1]]
     shut: list[bool] = []
+    pair: list[int] = []
     jumps: list[int] = []
     for k in range(n - 1):
         near, far = sorted((float(pulled_r[k]), float(pulled_r[k + 1])))
@@ -303,6 +307,7 @@ def view_polygon(
                 step = cam_l + unit[k] * near
             chain.append(step[None])
             shut.append(False)
+            pair.append(k)
             if closed[k] and length[k] < pass_width:
                 jumps.append(k)
         elif convex[k]:
@@ -315,16 +320,73 @@ def view_polygon(
             bulge = mid + towards / max(dist, 1e-9) * depth
             chain.append(bulge[None])
             shut.append(bool(closed[k]))
+            pair.append(k)
         chain.append(v[k + 1 : k + 2])
         shut.append(bool(closed[k]) and not jump)
+        pair.append(k)
     pts = np.concatenate(chain)
     vertices = np.concatenate([cam_l[None], pts, cam_r[None]])
     shut_a = np.array(shut, dtype=bool)
     segs = [np.stack([pts[:-1][shut_a], pts[1:][shut_a]], axis=1)]
+    pairs = [np.array(pair, dtype=np.intp)[shut_a]]
     if jumps:
-        j = np.array(jumps)
+        j = np.array(jumps, dtype=np.intp)
         segs.append(np.stack([v[j], v[j + 1]], axis=1))
-    return ViewPolygon(vertices, pts, shut_a, np.concatenate(segs))
+        pairs.append(j)
+    return ViewPolygon(vertices, pts, shut_a, np.concatenate(segs), np.concatenate(pairs))
+
+
+# --------------------------------------------------------------------------- parallax
+
+
+@dataclass(frozen=True)
+class MatchView:
+    """The well localised matches of one past view, kept for the parallax check."""
+
+    camera: NDArray[np.float64]
+    """(2,) the reference camera's position, model frame, m."""
+    points: NDArray[np.float64]
+    """(K, 2) the matches' points, model frame, m."""
+    sigma: NDArray[np.float64]
+    """(K,) their depth sigmas, m."""
+    sign: NDArray[np.int8]
+    """(K,) their edge signs (+1 dark-to-bright, -1 bright-to-dark)."""
+
+
+def parallax_verified(
+    now: MatchView, history: list[MatchView], cfg: FreeSpaceConfig
+) -> NDArray[np.bool_]:
+    """Which matches (K,) of ``now`` a past view from at least
+    ``verify_baseline`` away also saw, within the tolerance, with the same sign.
+
+    Where a far edge meets a near occluder (a jamb) in one image and the
+    occluder's edge in the other, the pair is a false edge between the two;
+    it moves along the rays as the cameras move, a real edge stays put. Seen
+    from nearly the same place both repeat: only a shifted viewpoint tells
+    them apart.
+    """
+    k = now.points.shape[0]
+    ok = np.zeros(k, dtype=bool)
+    if k == 0:
+        return ok
+    for old in history:
+        if old.points.shape[0] == 0:
+            continue
+        if float(np.hypot(*(old.camera - now.camera))) < cfg.verify_baseline:
+            continue
+        todo = np.flatnonzero(~ok)
+        if todo.shape[0] == 0:
+            break
+        d = np.hypot(
+            now.points[todo, None, 0] - old.points[None, :, 0],
+            now.points[todo, None, 1] - old.points[None, :, 1],
+        )
+        tol = cfg.verify_tolerance + cfg.verify_sigmas * np.hypot(
+            now.sigma[todo, None], old.sigma[None, :]
+        )
+        same = now.sign[todo, None] == old.sign[None, :]
+        ok[todo] = np.any((d <= tol) & same, axis=1)
+    return ok
 
 
 # --------------------------------------------------------------------------- floor band
@@ -477,6 +539,8 @@ class FreeSpaceMapper:
         self._traversed: NDArray[np.uint8] | None = None
         self._solid_hits: NDArray[np.uint8] | None = None
         self._view_solid = np.zeros(0, dtype=np.int64)
+        self._view_trusted = np.zeros(0, dtype=bool)
+        self._views: list[MatchView] = []
         self._low_pose: SE2 | None = None
         self._origin = (0.0, 0.0)
         self._last: SE2 | None = None
@@ -492,11 +556,17 @@ class FreeSpaceMapper:
         pose: SE2,
         t: float,
         low: tuple[NDArray[np.float64], NDArray[np.bool_]] | None = None,
+        odom: SE2 | None = None,
     ) -> FreeSpace:
         """Integrate one view seen from ``pose`` (model frame) at time ``t``;
-        ``low`` are the view's low obstacles (:func:`low_obstacles`), robot frame."""
+        ``low`` are the view's low obstacles (:func:`low_obstacles`), robot
+        frame; ``odom`` is the same pose in the odometry frame, where the
+        parallax check compares views (it has no jumps where the model's pose
+        is corrected; None: ``pose``)."""
         check_stage_input("FreeSpaceMapper.update", "matches", matches, EdgeMatches)
         check_stage_input("FreeSpaceMapper.update", "pose", pose, SE2, "an SE2")
+        if odom is not None:
+            check_stage_input("FreeSpaceMapper.update", "odom", odom, SE2, "an SE2")
         check_stage_time("FreeSpaceMapper.update", t)
         cfg = self.cfg
         self._t = float(t)
@@ -515,15 +585,41 @@ class FreeSpaceMapper:
                 self._add_low(low_pts, low[1], pose.apply(np.array([[ref.x, ref.y]]))[0])
             low_pts = _along(low_pts, low[1], cfg.resolution)
         self._view_solid = np.zeros(0, dtype=np.int64)
+        self._view_trusted = np.zeros(0, dtype=bool)
+        verified = self._verify(matches, pose if odom is None else odom)
         if view is not None:
             ref = self.head.reference.mount
             cam = pose.apply(np.array([[ref.x, ref.y]]))[0]
             solid = pose.apply(view.solid.reshape(-1, 2)).reshape(-1, 2, 2)
-            self._add_view(poly, solid, cam, low_pts)
-            self._carve(matches, pose)
+            trusted = verified[view.solid_pair] & verified[view.solid_pair + 1]
+            self._add_view(poly, solid, trusted, cam, low_pts)
+            self._carve(matches, pose, verified)
         self._add_footprint(pose)
         self._polygon = poly
         return self._message(pose)
+
+    def _verify(self, matches: EdgeMatches, pose: SE2) -> NDArray[np.bool_]:
+        """Which matches (N,) count as solid evidence on strong free floor:
+        the well localised ones a shifted earlier view confirms
+        (:func:`parallax_verified`, views compared at ``pose``, odometry
+        frame); all of them with ``verify_baseline`` 0."""
+        cfg = self.cfg
+        n = len(matches)
+        if cfg.verify_baseline <= 0.0:
+            return np.ones(n, dtype=bool)
+        good = matches.depth_sigma <= cfg.carve_max_sigma
+        ref = self.head.reference.mount
+        now = MatchView(
+            camera=pose.apply(np.array([[ref.x, ref.y]]))[0],
+            points=pose.apply(matches.points[good, :2]) if np.any(good) else np.zeros((0, 2)),
+            sigma=matches.depth_sigma[good],
+            sign=matches.sign[good],
+        )
+        out = np.zeros(n, dtype=bool)
+        out[good] = parallax_verified(now, self._views, cfg)
+        self._views.append(now)
+        del self._views[: -cfg.verify_views]
+        return out
 
     # ------------------------------------------------------------------ raster
 
@@ -621,6 +717,7 @@ class FreeSpaceMapper:
         self,
         poly: NDArray[np.float64],
         solid: NDArray[np.float64],
+        trusted: NDArray[np.bool_],
         cam: NDArray[np.float64],
         low_pts: NDArray[np.float64],
     ) -> None:
@@ -663,10 +760,14 @@ class FreeSpaceMapper:
             free &= ~hidden
         # The view's solid segments (closing ribbons) are obstacle evidence.
         ribbon = np.zeros(0, dtype=np.int64)
+        ribbon_trusted = np.zeros(0, dtype=bool)
         if solid.shape[0]:
             cc = self._to_cells(solid.reshape(-1, 2)).reshape(-1, 2, 2)
             fc = np.round(cc * (1 << _SHIFT)).astype(np.int32)
-            ribbon = np.unique(np.concatenate([self._ribbon_cells(a, b) for a, b in fc]))
+            per = [self._ribbon_cells(a, b) for a, b in fc]
+            ribbon = np.unique(np.concatenate(per))
+            sure = [c for c, t in zip(per, trusted, strict=True) if t]
+            ribbon_trusted = np.isin(ribbon, np.concatenate(sure)) if sure else ribbon < 0
         window[seen] = (window[seen] | SEEN) & ~(OBSTACLE | RIBBON | CONFIRMED)
         assert self._match_hits is not None and self._solid_hits is not None
         assert self._free_views is not None
@@ -688,6 +789,7 @@ class FreeSpaceMapper:
         cells[ribbon[(cells[ribbon] & OBSTACLE) == 0]] |= RIBBON
         cells[ribbon] |= OBSTACLE
         self._view_solid = ribbon
+        self._view_trusted = ribbon_trusted
 
     def _shadows(
         self,
@@ -835,16 +937,17 @@ class FreeSpaceMapper:
         low = hit & (self._low_hits >= cfg.low_min_views)
         self._cells[low] = (self._cells[low] | LOW) & ~FREE
 
-    def _carve(self, matches: EdgeMatches, pose: SE2) -> None:
+    def _carve(self, matches: EdgeMatches, pose: SE2, verified: NDArray[np.bool_]) -> None:
         """Matches are solid: mark the cells around the well localised ones, and
         take their free space (and behind them) where it yields (:meth:`_yields`),
-        with the view's closing ribbons."""
+        with the view's closing ribbons; only ``verified`` matches (N,) and
+        trusted ribbons count towards repeated evidence."""
         assert self._cells is not None and self._match_hits is not None
         assert self._free_views is not None
         cfg = self.cfg
         good = matches.depth_sigma <= cfg.carve_max_sigma
         if not np.any(good):
-            self._take(self._view_solid, ribbon=True)
+            self._take(self._view_solid, self._view_trusted, ribbon=True)
             return
         pts = pose.apply(matches.points[good, :2])
         c = self._to_cells(pts)
@@ -861,11 +964,14 @@ class FreeSpaceMapper:
         ref = self.head.reference.mount
         rng = np.hypot(matches.points[good, 0] - ref.x, matches.points[good, 1] - ref.y)
         near = np.broadcast_to((rng <= cfg.confirm_range)[:, None], inside.shape)[inside]
+        sure = np.broadcast_to(verified[good][:, None], inside.shape)[inside]
         owner = np.broadcast_to(np.arange(pts.shape[0])[:, None], inside.shape)[inside]
         flat_all = ci[inside] * w + cj[inside]
         cells = self._cells.reshape(-1)
         # Near matches confirm, once per view however many cover a cell (far
-        # ones move with the heading's error: 1 degree is 5 cm at 3 m).
+        # ones move with the heading's error: 1 degree is 5 cm at 3 m). All of
+        # them, verified or not: the planner's doorway passages give way to
+        # what is not confirmed, and someone may be standing there.
         flat = np.unique(flat_all[near])
         hits = self._match_hits.reshape(-1)
         hits[flat] = np.minimum(hits[flat], 254) + 1
@@ -873,8 +979,10 @@ class FreeSpaceMapper:
         cells[flat_all] = (cells[flat_all] & ~RIBBON) | OBSTACLE
         # Matches of every range and the closing ribbons count once per view
         # towards taking free space many views saw.
-        self._take(np.unique(flat_all))
-        self._take(np.setdiff1d(self._view_solid, flat_all), ribbon=True)
+        mine = np.unique(flat_all)
+        self._take(mine, np.isin(mine, flat_all[sure]))
+        rib = ~np.isin(self._view_solid, flat_all)
+        self._take(self._view_solid[rib], self._view_trusted[rib], ribbon=True)
         yields = self._yields(flat_all)
         if cfg.carve_depth <= 0.0:
             return
@@ -898,15 +1006,19 @@ class FreeSpaceMapper:
         cells[back] &= ~FREE
         self._free_views.reshape(-1)[back] = 0
 
-    def _take(self, flat: NDArray[np.int64], ribbon: bool = False) -> None:
+    def _take(
+        self, flat: NDArray[np.int64], counted: NDArray[np.bool_], ribbon: bool = False
+    ) -> None:
         """This view marked these cells (flat indices, unique) solid, by a
-        match or (``ribbon``) by a closing ribbon only: count it, and take
-        their free space where they yield (:meth:`_yields`; a ribbon, an
-        assumption between two matches, never where the body has been)."""
+        match or (``ribbon``) by a closing ribbon only: count it where the
+        evidence is verified (``counted``, per cell), and take their free
+        space where they yield (:meth:`_yields`; a ribbon, an assumption
+        between two matches, never where the body has been)."""
         assert self._cells is not None and self._solid_hits is not None
         assert self._free_views is not None
         hits = self._solid_hits.reshape(-1)
-        hits[flat] = np.minimum(hits[flat], 254) + 1
+        c = flat[counted]
+        hits[c] = np.minimum(hits[c], 254) + 1
         yields = self._yields(flat)
         if ribbon:
             assert self._traversed is not None

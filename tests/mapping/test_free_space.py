@@ -21,9 +21,11 @@ from robot.mapping.free_space import (
     SEEN,
     FreeSpace,
     FreeSpaceMapper,
+    MatchView,
     floor_band_matches,
     floor_band_row,
     low_obstacles,
+    parallax_verified,
     view_polygon,
 )
 from robot.perception.edge_stereo import match_frame
@@ -243,6 +245,106 @@ def test_a_stray_match_does_not_cut_free_space_many_views_saw(head, cfg) -> None
     for k in range(5):
         any_match.update(make_matches(head, wall_ahead(5.0)), SE2(), 0.1 * k)
     assert not _flags_at(any_match.update(stray, SE2(), 1.0), (2.0, 0.1)) & FREE
+
+
+def _view(camera, points, sigma=0.02, sign=1) -> MatchView:
+    p = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+    n = p.shape[0]
+    return MatchView(
+        np.asarray(camera, dtype=np.float64),
+        p,
+        np.full(n, sigma),
+        np.full(n, sign, dtype=np.int8),
+    )
+
+
+def test_the_parallax_check_finds_edges_that_stay_put(cfg) -> None:
+    """A match is verified by a past view from at least verify_baseline away
+    that saw a match of the same sign within the tolerance; views from
+    nearly the same place, other signs and matches that moved do not count."""
+    cfg = dataclasses.replace(cfg, verify_baseline=0.05, verify_tolerance=0.03, verify_sigmas=2.0)
+    now = _view([0.1, 0.0], [[2.0, 0.1], [2.0, -0.5], [2.5, 0.3]], sigma=0.02)
+    far_enough = _view([0.0, 0.0], [[2.02, 0.11], [2.3, -0.5]], sigma=0.02)
+    # Within 0.03 + 2 * hypot(0.02, 0.02) = 0.087 m: the first only.
+    np.testing.assert_array_equal(parallax_verified(now, [far_enough], cfg), [True, False, False])
+    # The same points seen from 2 cm away prove nothing (a false edge repeats there).
+    too_near = _view([0.08, 0.0], [[2.0, 0.1], [2.0, -0.5], [2.5, 0.3]])
+    assert not np.any(parallax_verified(now, [too_near], cfg))
+    # The opposite sign is another edge.
+    other = _view([0.0, 0.0], [[2.0, 0.1]], sign=-1)
+    assert not np.any(parallax_verified(now, [other], cfg))
+    # Any view of the history may verify; none, or an empty one, verifies nothing.
+    both = parallax_verified(now, [too_near, far_enough, _view([0.0, 0.3], [[2.5, 0.3]])], cfg)
+    np.testing.assert_array_equal(both, [True, False, True])
+    assert not np.any(parallax_verified(now, [], cfg))
+    assert parallax_verified(_view([0.0, 0.0], np.zeros((0, 2))), [far_enough], cfg).shape == (0,)
+
+
+def test_only_verified_evidence_takes_strongly_free_floor(head, cfg) -> None:
+    """With the parallax check on, a false edge repeated from one place (a
+    far edge against a jamb, seen while the robot turns on the spot) and one
+    that slides as the robot moves never take strongly free floor; a real
+    edge seen from shifted places does, after confirm_views verified views."""
+    assert cfg.confirm_views == 2
+    cfg = dataclasses.replace(cfg, strong_free_views=3, verify_baseline=0.05)
+
+    def seen_free(mapper: FreeSpaceMapper) -> None:
+        for k in range(cfg.strong_free_views):
+            mapper.update(make_matches(head, wall_ahead(5.0)), SE2(), 0.1 * k)
+
+    repeated = FreeSpaceMapper(cfg, head, body_radius=0.325)
+    seen_free(repeated)
+    stray = make_matches(head, np.array([[2.0, 0.1], [2.0, -0.1]]))
+    for k in range(5):
+        out = repeated.update(stray, SE2(), 1.0 + 0.1 * k)
+    flags = _flags_at(out, (2.0, 0.1))
+    # Confirmed (the planner does not pass it), but the floor stays free.
+    assert flags & CONFIRMED and flags & FREE
+
+    sliding = FreeSpaceMapper(cfg, head, body_radius=0.325)
+    seen_free(sliding)
+    for k in range(4):
+        x = 0.1 * k
+        world = np.array([[2.0 + 0.3 * k, 0.1], [2.0 + 0.3 * k, -0.1]])
+        out = sliding.update(make_matches(head, world - [x, 0.0]), SE2(x, 0.0, 0.0), 1.0 + 0.1 * k)
+    for k in range(4):
+        assert _flags_at(out, (2.0 + 0.3 * k, 0.1)) & FREE
+
+    real = FreeSpaceMapper(cfg, head, body_radius=0.325)
+    seen_free(real)
+    world = np.array([[2.0, 0.1], [2.0, -0.1]])
+    states = []
+    for k in range(3):
+        x = 0.1 * k
+        out = real.update(make_matches(head, world - [x, 0.0]), SE2(x, 0.0, 0.0), 1.0 + 0.1 * k)
+        states.append(_flags_at(out, (2.0, 0.1)))
+    # Unverified, then verified once (not yet confirm_views), then taken.
+    assert states[0] & FREE and states[1] & FREE
+    assert states[2] & OBSTACLE and not states[2] & FREE
+
+    # verify_baseline 0 (config.yaml's): the repeated one takes it as before.
+    plain = FreeSpaceMapper(dataclasses.replace(cfg, verify_baseline=0.0), head, 0.325)
+    seen_free(plain)
+    for k in range(2):
+        out = plain.update(stray, SE2(), 1.0 + 0.1 * k)
+    assert not _flags_at(out, (2.0, 0.1)) & FREE
+
+
+def test_solid_segments_name_their_match_pair(head, cfg) -> None:
+    """Each solid segment of a view polygon names the match pair (k, k+1)
+    whose ribbon it is (the parallax check trusts a ribbon by its two ends)."""
+    pts = np.array([[3.0, 1.0], [3.0, 0.4], [1.5, 0.1], [1.5, -0.1], [3.0, -0.5], [3.0, -1.2]])
+    m = make_matches(head, pts, ribbon_similarity=0.95, depth_sigma=0.02)
+    view = view_polygon(m, head, cfg, pass_width=0.8)
+    assert view is not None
+    assert view.solid_pair.shape == (view.solid.shape[0],)
+    assert np.all((view.solid_pair >= 0) & (view.solid_pair < len(m) - 1))
+    # Every solid segment lies between (or on) its pair's two pulled ends.
+    p = m.points[:, :2]
+    for seg, k in zip(view.solid, view.solid_pair, strict=True):
+        lo = np.minimum(p[k], p[k + 1]) - 0.5
+        hi = np.maximum(p[k], p[k + 1]) + 0.5
+        assert np.all((seg >= lo) & (seg <= hi))
 
 
 def test_the_floor_under_the_body_is_strongly_free(head, cfg) -> None:
