@@ -233,9 +233,12 @@ class ExplorePlanner:
         limits: LimitsConfig,
         body_radius: float,
         rng: np.random.Generator,
+        mark_radius: float = 0.05,
     ) -> None:
         if not body_radius > 0:
             raise ValueError(f"ExplorePlanner: body_radius must be > 0, got {body_radius}")
+        if not mark_radius >= 0:
+            raise ValueError(f"ExplorePlanner: mark_radius must be >= 0, got {mark_radius}")
         if cfg.min_step > cfg.max_step:
             raise ValueError(
                 "ExplorePlanner: planning.explore.min_step must not exceed max_step, got "
@@ -248,6 +251,9 @@ class ExplorePlanner:
             )
         self.cfg = cfg
         self.radius = float(body_radius)
+        self.mark_radius = float(mark_radius)
+        """How far the free space's mark of a match reaches past the edge it
+        marks, m (``mapping.free_space.carve_radius``)."""
         self.v_max = float(limits.max_speed)
         self.w_max = math.radians(limits.max_turn_rate_deg)
         self.a_max = float(limits.max_accel)
@@ -892,10 +898,11 @@ class ExplorePlanner:
         # give way; confirmed matches and low obstacles do not.
         sure = (LOW | CONFIRMED) if cfg.doorway_confirmed_only else (LOW | OBSTACLE)
         solid = (cells & sure) > 0
-        for (a, _), box in zip(doors, self._boxes, strict=True):
+        for (a, b), box in zip(doors, self._boxes, strict=True):
             if box is None:
                 continue
             u, n, lo_along, hi_along, back, front = box
+            width = float(np.linalg.norm(b - a))
             corners = np.array(
                 [a + lo_along * u + s * n for s in (-back, front)]
                 + [a + hi_along * u + s * n for s in (-back, front)]
@@ -905,6 +912,11 @@ class ExplorePlanner:
                 continue
             win, along, normal = frame
             across = np.abs(normal)
+            lo_along, hi_along = self._trim_to_jambs(
+                cells[win], along, across, (lo_along, hi_along), width, free.resolution
+            )
+            if hi_along <= lo_along:
+                continue
             inside = (along >= lo_along) & (along <= hi_along) & (normal >= -back)
             inside &= normal <= front
             side = np.minimum(along - lo_along, hi_along - along) <= zone
@@ -912,6 +924,40 @@ class ExplorePlanner:
             ok = inside & (seen[win] | foot) & (~solid[win] | side)
             out[win] |= ok
         return out
+
+    def _trim_to_jambs(
+        self,
+        cells: NDArray[np.uint8],
+        along: NDArray[np.float64],
+        across: NDArray[np.float64],
+        extent: tuple[float, float],
+        width: float,
+        res: float,
+    ) -> tuple[float, float]:
+        """A passage's extent (lo, hi along the door from jamb a, m; the door
+        ``width`` m wide) kept clear of the jambs the views see.
+
+        A confirmed match on the door's line inside the opening is a jamb
+        nearer than the wall model has it (a door found too wide, or the pose
+        drifted since it was found): the passage keeps its jamb clearance
+        from that one instead, else it would lead the body into the jamb.
+        Its mark reaches ``mark_radius`` (plus half a cell of rounding) past
+        the edge it marks."""
+        lo, hi = extent
+        zone = self.cfg.doorway_jamb_zone
+        jc = self.cfg.doorway_jamb_clearance
+        mark = ((cells & CONFIRMED) > 0) & (across <= zone)
+        if not np.any(mark):
+            return lo, hi
+        at = along[mark]
+        reach = self.mark_radius + 0.5 * res
+        side_a = at[(at > 0.0) & (at < lo + zone)]
+        side_b = at[(at < width) & (at > hi - zone)]
+        if side_a.shape[0]:
+            lo = max(lo, float(side_a.max()) - reach + jc)
+        if side_b.shape[0]:
+            hi = min(hi, float(side_b.min()) + reach - jc)
+        return lo, hi
 
     def _move_clear(
         self,

@@ -128,7 +128,7 @@ class FreeSpaceStage:
                     joined.append(j)
             if pts:
                 low = (np.concatenate(pts), np.concatenate(joined))
-        return self.mapper.update(layers["matches"], walls.pose, frames.t, low)
+        return self.mapper.update(layers["matches"], walls.pose, frames.t, low, odom=base.odom)
 
     def reset(self) -> None:
         self.mapper.reset()
@@ -324,7 +324,13 @@ class ExploreTask:
 
 def explore_task(config: Config, rng: np.random.Generator) -> ExploreTask:
     """A fresh exploration task (the planner's random choices drawn from ``rng``)."""
-    planner = ExplorePlanner(config.planning.explore, config.limits, config.body.radius, rng)
+    planner = ExplorePlanner(
+        config.planning.explore,
+        config.limits,
+        config.body.radius,
+        rng,
+        mark_radius=config.mapping.free_space.carve_radius,
+    )
     walls = config.mapping.walls
     widths = (walls.door_min_width, walls.door_max_width)
     return ExploreTask(planner, widths if config.planning.explore.wall_gap_doorways else None)

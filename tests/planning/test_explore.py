@@ -497,6 +497,57 @@ def test_a_doorway_passage_gives_way_only_to_what_is_not_confirmed(
     assert (deepest > 4.0) == enters, f"deepest y {deepest:.2f}"
 
 
+def _jamb_marked_doorway() -> FreeSpace:
+    """The doorway of :func:`doorway_scene` (x 7.0..7.9) with its jambs marked
+    only by confirmed matches (5 cm discs, as the free space marks a match),
+    the floor free up to them."""
+    shape = (140, 200)
+    free = np.zeros(shape, dtype=bool)
+    free[20:60, 2:198] = True
+    free[62:120, 128:170] = True
+    free[60:62, 140:158] = True
+    seen = free.copy()
+    solid = np.zeros(shape, dtype=bool)
+    solid[19, :] = solid[:, 1] = solid[:, 198] = True
+    solid[60:62, :140] = solid[60:62, 158:] = True
+    marks = np.zeros(shape, dtype=bool)
+    for x in (7.0, 7.9):
+        for y in (3.0, 3.1):
+            marks |= disc(shape, (x, y), 0.05)
+    cells = np.zeros(shape, np.uint8)
+    cells[free & ~solid & ~marks] |= FREE
+    cells[seen] |= SEEN
+    cells[solid] |= LOW
+    cells[marks] |= OBSTACLE | CONFIRMED
+    return FreeSpace(0.0, np.zeros((0, 2)), cells, (0.0, 0.0), RES, SE2(), 0.0)
+
+
+@pytest.mark.parametrize("too_wide", [0.0, 0.15])
+def test_a_doorway_passage_keeps_clear_of_the_jambs_the_views_see(
+    config: Config, too_wide: float
+) -> None:
+    """A door the wall model found too wide (its jamb 15 cm beyond the real
+    one, or the pose drifted since it was found): the passage gives way to
+    the marks at its sides, so without a check it would lead the body,
+    approaching from the side, into the real jamb (a 26 cm gap to a 32.5 cm
+    body, measured). The confirmed matches on the door's line mark the real
+    jamb: the passage keeps its clearance from them, and the robot still
+    gets in."""
+    planner = no_scan_planner(config)
+    drive = Drive(planner, SE2(8.5, 2.6, 0.0), _jamb_marked_doorway())
+    jambs = np.array([[x, y] for x in (7.0, 7.9) for y in (3.0, 3.1)])
+    door = np.array([[[6.94, 3.0], [7.96 + too_wide, 3.0]]])
+    deepest = drive.pose.y
+    for _ in range(2400):
+        drive.step(doorways=door)
+        deepest = max(deepest, drive.pose.y)
+        gap = np.linalg.norm(jambs - drive.pose.translation, axis=1).min()
+        assert gap >= RADIUS, f"{gap:.3f} m from a jamb at {drive.pose}"
+        if deepest > 4.0:
+            break
+    assert deepest > 4.0, f"deepest y {deepest:.2f}"
+
+
 def test_doorways_must_be_segments(planner: ExplorePlanner) -> None:
     fs = doorway_scene()
     with pytest.raises(ValueError, match="doorways must be"):
