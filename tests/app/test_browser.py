@@ -52,6 +52,8 @@ FLAGS = [
 ]
 FIRST = 30_000
 """Timeout of the first interactions with a page, ms (software WebGL is slow)."""
+FIRST_TICK_S = 300.0
+"""Seconds the robot may take for its first tick (kernels compiled on a cold cache)."""
 
 
 def _unavailable(reason: str) -> None:
@@ -104,6 +106,9 @@ def running(config: Config) -> Iterator[tuple[RobotApp, Assembly]]:
     runner = PacedRunner(assembly.robot, simulated=assembly.simulated_time)
     runner.start()
     try:
+        # The first tick compiles the numba kernels when their disk cache is
+        # cold (a fresh clone: tens of seconds on a slow machine).
+        wait_until(assembly.robot.latest, timeout=FIRST_TICK_S, what="the robot's first tick")
         yield app, assembly
     finally:
         runner.stop()

@@ -45,7 +45,15 @@ def test_emulated_create2_drives_the_simulated_body() -> None:
         while time.monotonic() < deadline and body.pose.distance_to(start) < 0.1:
             asm.robot.commands.put(ManualDrive(1.0, 0.0), "test")
             time.sleep(0.1)
-        snap = asm.robot.latest()
+        # The odometry reaches the snapshot through the serial sensor stream,
+        # a few packets behind the body (more on a slow, loaded machine).
+        deadline = time.monotonic() + 20.0
+        while time.monotonic() < deadline:
+            snap = asm.robot.latest()
+            if snap is not None and snap.base.odom.distance_to(start) > 0.05:
+                break
+            asm.robot.commands.put(ManualDrive(1.0, 0.0), "test")
+            time.sleep(0.1)
     finally:
         runner.stop()
     assert runner.error is None
