@@ -737,9 +737,10 @@ class FreeSpaceConfig:
     once."""
     verify_baseline: float = spec(ge=0.0, le=2.0)
     """Solid evidence is verified by parallax: a well localised match counts
-    towards taking strong free space (and confirming an obstacle) only when a
-    view whose reference camera stood at least this far away, among the last
-    ``verify_views``, had a match of the same sign where this one lies, m. A
+    towards taking strong free space only when a view whose reference camera
+    stood at least this far away, among the last ``verify_views``, had a
+    match of the same sign where this one lies, m (CONFIRMED, which the
+    planner's doorway passages respect, still counts every near match). A
     false edge where a far edge meets a near occluder (a jamb) slides as the
     cameras move; a real edge stays. Closing ribbons count only between two
     verified matches. 0: every match and ribbon counts (no verification)."""

@@ -767,7 +767,9 @@ class FreeSpaceMapper:
             per = [self._ribbon_cells(a, b) for a, b in fc]
             ribbon = np.unique(np.concatenate(per))
             sure = [c for c, t in zip(per, trusted, strict=True) if t]
-            ribbon_trusted = np.isin(ribbon, np.concatenate(sure)) if sure else ribbon < 0
+            ribbon_trusted = (
+                np.isin(ribbon, np.concatenate(sure)) if sure else np.zeros(ribbon.shape, bool)
+            )
         window[seen] = (window[seen] | SEEN) & ~(OBSTACLE | RIBBON | CONFIRMED)
         assert self._match_hits is not None and self._solid_hits is not None
         assert self._free_views is not None
@@ -980,10 +982,10 @@ class FreeSpaceMapper:
         # Matches of every range and the closing ribbons count once per view
         # towards taking free space many views saw.
         mine = np.unique(flat_all)
-        self._take(mine, np.isin(mine, flat_all[sure]))
+        gave = self._take(mine, np.isin(mine, flat_all[sure]))
         rib = ~np.isin(self._view_solid, flat_all)
         self._take(self._view_solid[rib], self._view_trusted[rib], ribbon=True)
-        yields = self._yields(flat_all)
+        yields = gave[np.searchsorted(mine, flat_all)]
         if cfg.carve_depth <= 0.0:
             return
         # Behind a seen surface lies its solid body, not free space (what an
@@ -1008,12 +1010,13 @@ class FreeSpaceMapper:
 
     def _take(
         self, flat: NDArray[np.int64], counted: NDArray[np.bool_], ribbon: bool = False
-    ) -> None:
+    ) -> NDArray[np.bool_]:
         """This view marked these cells (flat indices, unique) solid, by a
         match or (``ribbon``) by a closing ribbon only: count it where the
         evidence is verified (``counted``, per cell), and take their free
         space where they yield (:meth:`_yields`; a ribbon, an assumption
-        between two matches, never where the body has been)."""
+        between two matches, never where the body has been). Returns which
+        cells (like ``flat``) gave way."""
         assert self._cells is not None and self._solid_hits is not None
         assert self._free_views is not None
         hits = self._solid_hits.reshape(-1)
@@ -1026,6 +1029,7 @@ class FreeSpaceMapper:
         gone = flat[yields]
         self._cells.reshape(-1)[gone] &= ~FREE
         self._free_views.reshape(-1)[gone] = 0
+        return yields
 
     def _weak(self, flat: NDArray[np.int64]) -> NDArray[np.bool_]:
         """Which raster cells (flat indices) were seen free in fewer than
