@@ -178,6 +178,31 @@ perception:
     min_pixels: 4             # pixels that must agree on the nearest surface
     cluster_tolerance: 0.5    # px; the nearest cluster's median is the range
     max_range: 5.0            # m (disparity 3.8 px); the grid uses nothing farther
+  visual_compass:            # ORB features correct the odometry's turn (robot.perception.visual_compass)
+    enabled: true
+    features: 400
+    fast_threshold: 7         # grey levels (sim textures are soft)
+    border: 15                # px
+    max_hamming: 48.0         # bits of 256
+    ratio: 0.85
+    row_tolerance: 1.5        # px
+    min_disparity: 0.5        # px: 38 m
+    max_disparity: 48.0       # px: 0.4 m
+    track_window_px: 20.0     # px around the odometry's prediction
+    track_rows: 4.0           # px
+    min_range: 1.5            # m: nearer points move with the translation's error
+    window_sigmas: 5.0
+    min_window_deg: 1.0
+    consensus_deg: 0.15
+    min_pairs: 8
+    noise_deg: 0.03
+    odom_heading_noise_deg: 3.5  # sim: 0.01 per wheel, 0.235 m wheelbase
+    odom_rot_noise_deg: 1.5
+    odom_trans_noise: 0.01    # sim: 0.01 per wheel
+    pixel_sigma: 0.7          # px (ORB keypoints on pyramid levels)
+    inlier_px: 2.0            # px
+    key_max_travel: 1.0       # m
+    key_min_fraction: 0.3
 
 mapping:
   walls:

@@ -1,7 +1,9 @@
 """Benchmark of exploration: headless runs over worlds and seeds against the bars.
 
 ``python launch.py bench explore`` runs the 'explore' task headless (edge
-pipeline only: ``perception.dense_stereo.enabled`` false) on each world and
+pipeline only: ``perception.dense_stereo.enabled`` and
+``perception.visual_compass.enabled`` false; ``--dense`` and ``--compass``
+keep them) on each world and
 seed for the world's duration and prints one row per run: coverage, the time
 to 80 % coverage, false free space, collisions, distance, edge-match
 precision, matches per frame, spine error, door precision and recall, the
@@ -98,7 +100,14 @@ def add_args(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--quick", action="store_true", help="120 s runs, no bars")
     parser.add_argument(
-        "--dense", action="store_true", help="keep dense stereo on (default: edge pipeline only)"
+        "--dense",
+        action="store_true",
+        help="keep dense stereo on (default: edge pipeline only)",
+    )
+    parser.add_argument(
+        "--compass",
+        action="store_true",
+        help="keep the feature compass on (default: edge pipeline only)",
     )
     add_config_args(parser)
     parser.add_argument(
@@ -188,6 +197,8 @@ def run(args: argparse.Namespace) -> int:
         over["sim.seed"] = seed
         if not args.dense:
             over["perception.dense_stereo.enabled"] = False
+        if not args.compass:
+            over["perception.visual_compass.enabled"] = False
         cfg = load_config(args.config, over)
         finished: list[bool] = [False]
         seen = _EndState()

@@ -441,11 +441,69 @@ class RadialMapConfig:
 
 
 @dataclass(frozen=True)
+class VisualCompassConfig:
+    """Feature visual compass: the turn between views from ORB features
+    (robot.perception.visual_compass), fused with the wall model's edge compass."""
+
+    enabled: bool
+    """Run it (the wall model then fuses its turn with the edge compass's)."""
+    features: int = spec(ge=16, le=5000)
+    """ORB keypoints per image (16..5000)."""
+    fast_threshold: int = spec(ge=1, le=100)
+    """FAST corner threshold, grey levels (1..100)."""
+    border: int = spec(ge=7, le=63)
+    """ORB patch size and image border, pixels (7..63)."""
+    max_hamming: float = spec(ge=1.0, le=256.0)
+    """Largest descriptor distance of a match, bits (1..256)."""
+    ratio: float = spec(gt=0.0, le=1.0)
+    """The best match must be below this times the second best (0..1)."""
+    row_tolerance: float = spec(ge=0.0, le=8.0)
+    """Row difference of a stereo match (rectified images), pixels (0..8)."""
+    min_disparity: float = spec(ge=0.0)
+    """Smallest stereo disparity, pixels."""
+    max_disparity: float = spec(gt=0.0)
+    """Largest stereo disparity, pixels."""
+    track_window_px: float = spec(gt=0.0, le=200.0)
+    """Half-width of the search around a point's predicted column, pixels (0..200)."""
+    track_rows: float = spec(ge=0.0, le=50.0)
+    """Half-height of that search, pixels (0..50)."""
+    min_range: float = spec(ge=0.0, le=20.0)
+    """Only points farther than this from the camera measure the turn, m (0..20)."""
+    window_sigmas: float = spec(gt=0.0, le=20.0)
+    """Turn corrections searched within this many odometry sigmas (0..20) ..."""
+    min_window_deg: float = spec(gt=0.0, le=30.0)
+    """... or at least this, degrees (0..30)."""
+    consensus_deg: float = spec(gt=0.0, le=5.0)
+    """Pairs within this of the correction most agree on count, degrees (0..5)."""
+    min_pairs: int = spec(ge=1, le=1000)
+    """Agreeing pairs needed for a measurement (1..1000)."""
+    noise_deg: float = spec(gt=0.0, le=5.0)
+    """Least standard error of a measured turn, degrees (0..5)."""
+    odom_heading_noise_deg: float = spec(ge=0.0, le=45.0)
+    """Odometry heading error after 1 m driven, degrees (0..45; its search window)."""
+    odom_rot_noise_deg: float = spec(ge=0.0, le=45.0)
+    """Odometry heading error after 1 rad turned, degrees (0..45)."""
+    odom_trans_noise: float = spec(ge=0.0, le=1.0)
+    """Odometry translation error per metre driven (0..1; the prior of the motion's translation)."""
+    pixel_sigma: float = spec(gt=0.0, le=10.0)
+    """Column error of a keypoint, pixels (0..10)."""
+    inlier_px: float = spec(gt=0.0, le=50.0)
+    """Tracked pairs within this of the refined motion's columns join its final
+    fit, pixels (0..50)."""
+    key_max_travel: float = spec(ge=0.0, le=20.0)
+    """A key view serves until the robot is this far from it, m (0..20; 0: every
+    view is the key) ..."""
+    key_min_fraction: float = spec(ge=0.0, le=1.0)
+    """... and this fraction of its points are still found (0..1)."""
+
+
+@dataclass(frozen=True)
 class PerceptionConfig:
     edges: EdgeConfig
     edge_stereo: EdgeStereoConfig
     dense_stereo: DenseStereoConfig
     radial_map: RadialMapConfig
+    visual_compass: VisualCompassConfig
 
 
 # --------------------------------------------------------------------------- mapping

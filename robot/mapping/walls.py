@@ -94,6 +94,7 @@ from robot.core.errors import check_stage_input, check_stage_time
 from robot.core.geometry import SE2, wrap_angle
 from robot.mapping.edge_landmarks import EdgeLandmarks, EdgeObservations, point_covariance
 from robot.perception.edge_stereo import EdgeMatches
+from robot.perception.visual_compass import CompassTurn
 
 KINDS = ("wall", "closed_door", "open_door", "door", "other")
 """Names of the segment kinds, indexed by ``WallModel.segment_kind``."""
@@ -784,11 +785,14 @@ class WallMapper:
         odom_pose: SE2,
         t: float,
         image: NDArray[np.uint8] | None = None,
+        compass: CompassTurn | None = None,
     ) -> WallModel:
         """Integrate one view and return the model.
 
         ``image`` is the reference image of the view (optional): with it a door's
         jambs must continue down towards the floor (a poster hangs higher).
+        ``compass`` (optional) is the feature compass's measurement of the
+        odometry's turn error since the last view, fused with the edge compass.
         """
         check_stage_input("WallMapper.update", "matches", matches, EdgeMatches)
         check_stage_input("WallMapper.update", "odom_pose", odom_pose, SE2, "an SE2")
@@ -797,8 +801,10 @@ class WallMapper:
             not isinstance(image, np.ndarray) or image.ndim != 2 or image.dtype != np.uint8
         ):
             raise ValueError("WallMapper.update: image must be a (H, W) uint8 array")
+        if compass is not None:
+            check_stage_input("WallMapper.update", "compass", compass, CompassTurn)
         self._image = image
-        self._predict(odom_pose, matches)
+        self._predict(odom_pose, matches, compass)
         self._t = float(t)
         self._frames += 1
         self._integrate(matches)
@@ -807,7 +813,7 @@ class WallMapper:
 
     # ------------------------------------------------------------------ pose filter
 
-    def _predict(self, odom: SE2, matches: EdgeMatches) -> None:
+    def _predict(self, odom: SE2, matches: EdgeMatches, compass: CompassTurn | None = None) -> None:
         cfg = self.cfg
         if self._pose is None or self._odom is None:
             self._pose = odom
@@ -829,6 +835,13 @@ class WallMapper:
         # bearings of the edges seen in both (far ones move little with the
         # translation, which the odometry gives well).
         turn = self._visual_turn(matches, step, var_h)
+        if compass is not None and compass.turn is not None:
+            # Two measurements of the same turn error: inverse-variance mean.
+            if turn is None:
+                turn = (compass.turn, compass.variance)
+            else:
+                w0, w1 = 1.0 / turn[1], 1.0 / compass.variance
+                turn = ((w0 * turn[0] + w1 * compass.turn) / (w0 + w1), 1.0 / (w0 + w1))
         if turn is not None:
             eps, var_v = turn
             step = SE2(step.x, step.y, step.theta + eps)

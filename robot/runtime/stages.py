@@ -28,6 +28,7 @@ from robot.mapping.walls import CLOSED_DOOR, DOOR, OPEN_DOOR, WALL, WallMapper, 
 from robot.perception.dense_stereo import DenseStereo, DisparityImage
 from robot.perception.edge_stereo import EdgeMatches, EdgeStereo
 from robot.perception.radial_map import RadialMap, RadialMapper
+from robot.perception.visual_compass import CompassTurn, FeatureCompass
 from robot.planning.explore import (
     ExplorePlanner,
     ExploreStep,
@@ -68,6 +69,25 @@ class EdgeStereoStage:
         self.stereo.reset()
 
 
+class CompassStage:
+    """Sensor set and odometry -> 'compass' (CompassTurn: the feature compass's
+    correction of the odometry's turn since the last set)."""
+
+    name = "compass"
+    cameras = ("ref", "right")
+
+    def __init__(self, compass: FeatureCompass) -> None:
+        self.compass = compass
+
+    def run(
+        self, frames: SensorFrames, base: BaseState, t: float, layers: Mapping[str, Any]
+    ) -> CompassTurn:
+        return self.compass.update(frames.ref, frames.right, base.odom, frames.t)
+
+    def reset(self) -> None:
+        self.compass.reset()
+
+
 class WallStage:
     """'matches' at the base's odometry pose -> 'walls' (WallModel, model frame).
 
@@ -85,7 +105,9 @@ class WallStage:
     def run(
         self, frames: SensorFrames, base: BaseState, t: float, layers: Mapping[str, Any]
     ) -> WallModel:
-        return self.mapper.update(layers["matches"], base.odom, frames.t, frames.ref)
+        return self.mapper.update(
+            layers["matches"], base.odom, frames.t, frames.ref, compass=layers.get("compass")
+        )
 
     def reset(self) -> None:
         self.mapper.reset()
@@ -139,8 +161,12 @@ def edge_stages(config: Config, rig: Rig) -> list[PipelineStage]:
     if not config.perception.edges.enabled:
         return []
     head = rig.stereo
+    compass: list[PipelineStage] = []
+    if config.perception.visual_compass.enabled:
+        compass.append(CompassStage(FeatureCompass(head, config.perception.visual_compass)))
     return [
         EdgeStereoStage(EdgeStereo(config.perception, head)),
+        *compass,
         WallStage(WallMapper(config.mapping.walls, head)),
         FreeSpaceStage(
             FreeSpaceMapper(config.mapping.free_space, head, config.body.radius), config, rig

@@ -79,3 +79,24 @@ def test_headless_build_renders_only_the_cameras_the_stages_read() -> None:
         assert full.extras["sim_cameras"].cameras == {"ref", "right", "top", "colour", "tray"}
     finally:
         full.close()
+
+
+def test_the_feature_compass_runs_before_the_wall_model_when_enabled() -> None:
+    on = build(load_config(overrides={"perception.dense_stereo.enabled": False}))
+    try:
+        names = list(on.robot.pipeline.stage_names)
+        assert names.index("matches") < names.index("compass") < names.index("walls")
+    finally:
+        on.close()
+    off = build(
+        load_config(
+            overrides={
+                "perception.dense_stereo.enabled": False,
+                "perception.visual_compass.enabled": False,
+            }
+        )
+    )
+    try:
+        assert "compass" not in off.robot.pipeline.stage_names
+    finally:
+        off.close()

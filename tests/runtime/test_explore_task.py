@@ -39,6 +39,7 @@ def _config(**extra: object):
         "sim.world": "hallway",
         "sim.seed": 1,
         "perception.dense_stereo.enabled": False,
+        "perception.visual_compass.enabled": False,  # the edge pipeline only, as bench explore
         # A quarter turn to look around, so the short run gets going.
         "planning.explore.initial_scan_deg": 90.0,
         **extra,
