@@ -6,9 +6,15 @@ import os
 from pathlib import Path
 
 import pytest
+from hypothesis import settings
 
 from robot.core.camera import TrinocularHead
 from robot.core.config import Config, load_config
+
+# No wall-clock limits in tests (the machines are shared): hypothesis's
+# per-example deadline failed a trivial safety property once under load.
+settings.register_profile("no-deadline", deadline=None)
+settings.load_profile("no-deadline")
 
 REPO = Path(__file__).resolve().parents[1]
 SHARED_DATA = Path(os.environ.get("ROBOT_SHARED_DATA", REPO.parent / "shared" / "data"))
