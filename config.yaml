@@ -221,6 +221,7 @@ mapping:
     start_views: 20           # views averaged at the start (the robot waits for them)
     start_heading_sigma_deg: 0.2
     direction_min_views: 10   # views agreeing on it to fix it after the start (reception: a view of people at a table fixed it 11 deg off)
+    direction_min_spread: 1.0  # m between them (views from one spot share its bias)
     heading_correction: true  # the model frame: odometry corrected by the walls
     odom_noise: 0.008         # m after 1 m (sim: 0.01 per wheel / sqrt 2)
     localise_near: 3.0        # m

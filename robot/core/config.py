@@ -590,6 +590,9 @@ class WallModelConfig:
     consensus) to fix it once the robot has left its start pose; until then the
     robot goes on learning it, each view's error widened by the pose's heading
     error (count)."""
+    direction_min_spread: float = spec(ge=0.0, le=100.0)
+    """Those views must have been taken from places at least this far apart, m
+    (0..100; 0: anywhere)."""
     heading_correction: bool
     """Correct the odometry heading from the wall directions (the model frame);
     false: the model frame is the odometry frame."""

@@ -316,9 +316,10 @@ def consensus_views(
     """:func:`consensus_direction` and the number of views that agree on it.
 
     With ``by_count`` the estimate most other views lie near is the mode, not
-    the one with the most weight near it: views from one pose share its
-    error, and two precise views of the wrong line would outweigh twenty
-    views of a wall taken with a less certain heading.
+    the one with the most weight near it, and the direction is the median of
+    the views near it: views from one pose share its error, and two precise
+    views of the wrong line would outweigh twenty views of a wall taken with
+    a less certain heading.
     """
     w = 1.0 / var
     sd = np.sqrt(var)
@@ -326,8 +327,19 @@ def consensus_views(
     near = np.abs(d) <= 3.0 * sd[None, :]
     mode = int(np.argmax(near.sum(axis=1) if by_count else (near * w[None, :]).sum(axis=1)))
     keep = near[mode]
-    mean = phi[mode] + float(np.sum(w[keep] * d[mode, keep]) / np.sum(w[keep]))
-    return float(mean % period), int(np.count_nonzero(keep))
+    if not by_count:
+        mean = phi[mode] + float(np.sum(w[keep] * d[mode, keep]) / np.sum(w[keep]))
+        return float(mean % period), int(np.count_nonzero(keep))
+    # By count: the median of the views near the mode, re-centred once on the
+    # views within 3 sigma of it (a weighted mean would hand the precise few
+    # back the say that counting took from them).
+    centre = phi[mode] + float(np.median(d[mode, keep]))
+    rel = _wrap_period(phi - centre, period)
+    again = np.abs(rel) <= 3.0 * sd
+    if np.any(again):
+        keep = again
+        centre += float(np.median(rel[keep]))
+    return float(centre % period), int(np.count_nonzero(keep))
 
 
 def _wrap_period(x: NDArray[np.float64] | float, period: float) -> NDArray[np.float64]:
@@ -746,7 +758,7 @@ class WallMapper:
         self._anchor_last: SE2 | None = None
         self._anchor_var = math.radians(self.cfg.heading_meas_floor_deg) ** 2
         self._anchor_turn = 0.0
-        self._dir_views: list[tuple[float, float]] = []
+        self._dir_views: list[tuple[float, float, float, float]] = []  # phi, var, x, y
         """Each start view's main direction (rad, folded) and its variance."""
         self._dir_by_count: tuple[float, int] = (0.0, 0)
         """The views' consensus by count and how many agree on it (kept with the views)."""
@@ -1503,7 +1515,8 @@ class WallMapper:
             return
         if not start:
             var += float(self._cov[2, 2])  # a view from a drifted heading
-        self._dir_views.append(((phi + delta) % self._period, var))
+        assert self._pose is not None
+        self._dir_views.append(((phi + delta) % self._period, var, self._pose.x, self._pose.y))
         if len(self._dir_views) > _MAX_DIRECTION_VIEWS:
             del self._dir_views[0]  # a floor without walls: keep the consensus cheap
         self._dir_by_count = self._consensus(by_count=True)
@@ -1531,7 +1544,18 @@ class WallMapper:
         moved, one view's wall line (people at a table lined up) is no
         ground to fix the model's axes for good.
         """
-        return self._dir_by_count[1] >= self.cfg.direction_min_views
+        if self._dir_by_count[1] < self.cfg.direction_min_views:
+            return False
+        # ... and from places apart: ten views from one spot share its bias
+        # (reception: a wall seen obliquely from 2-5 m came out 1.6 degrees off
+        # in every view from there).
+        views = np.array(self._dir_views)
+        rel = _wrap_period(views[:, 0] - self._dir_by_count[0], self._period)
+        agree = views[np.abs(rel) <= 3.0 * np.sqrt(views[:, 1]), 2:4]
+        if agree.shape[0] < 2:
+            return self.cfg.direction_min_spread <= 0.0
+        spread = float(np.max(np.linalg.norm(agree[:, None, :] - agree[None, :, :], axis=2)))
+        return spread >= self.cfg.direction_min_spread
 
     def _freeze_direction(self, direction: float) -> None:
         self._direction = direction

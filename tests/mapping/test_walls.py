@@ -187,7 +187,12 @@ def test_one_view_after_the_start_does_not_fix_the_main_direction(head, cfg) -> 
     t0 = 0.1 * (cfg.start_views + 2)
     out = feed(mapper, head, people, moved, 1, t0=t0, ribbon_similarity=np.full(3, 0.9))
     assert out.main_direction is None
-    out = feed(mapper, head, hallway_points(moved), moved, cfg.direction_min_views, t0=t0 + 0.1)
+    n = cfg.direction_min_views
+    out = feed(mapper, head, hallway_points(moved), moved, n, t0=t0 + 0.1)
+    # Views from one spot share its bias: they agree, but do not fix it yet.
+    assert out.main_direction is None
+    farther = SE2(1.0 + cfg.direction_min_spread, 1.2, 0.0)
+    out = feed(mapper, head, hallway_points(farther), farther, 1, t0=t0 + 0.1 * (n + 1))
     assert out.main_direction is not None
     assert abs(math.degrees(math.remainder(out.main_direction, 0.5 * math.pi))) < 1.0
 
@@ -666,3 +671,18 @@ def test_compass_consensus_finds_the_turn_most_edges_agree_on() -> None:
     ok2 = np.abs(diff2) <= math.radians(2.0)
     assert compass_consensus(diff2, ok2, math.radians(0.15)) is None
     assert compass_consensus(diff, np.zeros_like(ok), math.radians(0.15)) is None
+
+
+def test_consensus_by_count_is_not_pulled_by_precise_views_of_people_in_line() -> None:
+    """The reception (traced): a few precise views of lines of people 4-6
+    degrees off, others of single objects far off, and many less certain
+    views of the real walls near 0.5 degrees: the direction is the walls'."""
+    deg = np.array([-13.5, 4.34, -33.3, -33.3, -4.14, -4.84, 37.1, -44.0, -6.29, 1.60])
+    sds = np.array([0.67, 1.23, 0.79, 0.82, 1.15, 1.22, 1.12, 1.19, 0.98, 1.01])
+    walls = np.array([0.18, 0.85, 0.44, 0.76, 0.57, 0.46, -1.27])
+    phi = np.radians(np.concatenate([deg, walls])) % (0.5 * math.pi)
+    var = np.radians(np.concatenate([sds, np.full(walls.size, 3.1)])) ** 2
+    got, n = consensus_views(phi, var, 0.5 * math.pi, by_count=True)
+    err = (math.degrees(got) + 45.0) % 90.0 - 45.0
+    assert err == pytest.approx(0.5, abs=0.5)
+    assert n >= walls.size  # agreeing with the result, not with the first mode
