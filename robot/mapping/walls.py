@@ -759,7 +759,8 @@ class WallMapper:
         self._anchor_var = math.radians(self.cfg.heading_meas_floor_deg) ** 2
         self._anchor_turn = 0.0
         self._dir_views: list[tuple[float, float, float, float]] = []  # phi, var, x, y
-        """Each start view's main direction (rad, folded) and its variance."""
+        """Each view's main direction (rad, folded), its variance (rad^2) and
+        where it was taken (model frame x, y, m)."""
         self._dir_by_count: tuple[float, int] = (0.0, 0)
         """The views' consensus by count and how many agree on it (kept with the views)."""
         self._dir_support = 0.0
@@ -1546,9 +1547,8 @@ class WallMapper:
         """
         if self._dir_by_count[1] < self.cfg.direction_min_views:
             return False
-        # ... and from places apart: ten views from one spot share its bias
-        # (reception: a wall seen obliquely from 2-5 m came out 1.6 degrees off
-        # in every view from there).
+        # ... and from places apart: views from one spot share what biases its
+        # wall line (reception: ten views in one second fixed the direction).
         views = np.array(self._dir_views)
         rel = _wrap_period(views[:, 0] - self._dir_by_count[0], self._period)
         agree = views[np.abs(rel) <= 3.0 * np.sqrt(views[:, 1]), 2:4]
