@@ -18,6 +18,8 @@ import viser
 from numpy.typing import NDArray
 
 from robot.core.messages import SensorFrames
+from robot.mapping.walls import WallModel
+from robot.perception.visual_compass import CompassTurn
 from robot.runtime.snapshot import Event, Snapshot
 
 EVENTS_SHOWN = 8
@@ -37,8 +39,9 @@ def _deg(rad: float) -> float:
 
 
 def status_markdown(snap: Snapshot | None, *, problem: str = "", progress: str = "") -> str:
-    """The status panel: mode, task status, exploration progress, pose, speed,
-    bumpers, battery, time, health. ``progress`` is one line of plain text."""
+    """The status panel: mode, task status, exploration progress, pose (odometry,
+    truth, wall model), the feature compass, speed, bumpers, battery, time,
+    health. ``progress`` is one line of plain text."""
     head = f"**Problem:** {_md(problem)}\n\n" if problem else ""
     if snap is None:
         return head + "Waiting for the robot's first tick..."
@@ -57,6 +60,20 @@ def status_markdown(snap: Snapshot | None, *, problem: str = "", progress: str =
         p = snap.truth_pose
         lines.append(
             f"**True pose (sim):** x {p.x:.2f} m, y {p.y:.2f} m, heading {_deg(p.theta):.1f}°"
+        )
+    walls = snap.layers.get("walls")
+    if isinstance(walls, WallModel):
+        m = walls.pose
+        lines.append(
+            f"**Pose (wall model):** x {m.x:.2f} m, y {m.y:.2f} m, heading {_deg(m.theta):.1f}°"
+        )
+    compass = snap.layers.get("compass")
+    if isinstance(compass, CompassTurn):
+        seen = f"{compass.pairs} pairs of {compass.tracked} tracked, {compass.features} features"
+        lines.append(
+            f"**Feature compass:** turn error {_deg(compass.turn):+.2f}° ({seen})"
+            if compass.turn is not None
+            else f"**Feature compass:** no measurement ({seen})"
         )
     lines.append(
         f"**Speed:** {b.v:.2f} m/s, turn {_deg(b.w):.1f}°/s "

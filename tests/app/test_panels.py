@@ -3,14 +3,20 @@
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import numpy as np
 import pytest
 
 from app.panels import as_rgb, events_markdown, status_markdown
+from robot.core.camera import TrinocularHead
+from robot.core.geometry import SE2
 from robot.core.messages import Bumpers
+from robot.mapping.walls import WallMapper
+from robot.perception.visual_compass import CompassTurn
 from robot.runtime.commands import EStop, ManualDrive
 from robot.runtime.snapshot import Event
+from tests.mapping.support import make_matches
 
 
 def test_status_before_the_first_tick() -> None:
@@ -35,6 +41,22 @@ def test_status_shows_pose_speed_time_health_and_safety(assembly) -> None:
     assert "Base:** ok" in text and "Cameras:** ok" in text
     assert "Safety:**" in text
     assert "bumper hits" in text
+
+
+def test_status_shows_the_wall_model_pose_and_the_feature_compass(assembly, config) -> None:
+    snap = assembly.robot.tick(0.0)
+    head = TrinocularHead.from_config(config.rig)
+    walls = WallMapper(config.mapping.walls, head).update(
+        make_matches(head, [[1.0, 0.3], [1.2, -0.3]]), SE2(1.5, -0.25, 0.5), 0.0
+    )
+    assert "Pose (wall model)" not in status_markdown(snap)
+    turn = CompassTurn(0.3, math.radians(0.25), 1e-6, 40, 55, 210)
+    text = status_markdown(dataclasses.replace(snap, layers={"walls": walls, "compass": turn}))
+    assert "Pose (wall model):** x 1.50 m, y -0.25 m, heading 28.6°" in text
+    assert "Feature compass:** turn error +0.25° (40 pairs of 55 tracked, 210 features)" in text
+    none = dataclasses.replace(turn, turn=None, pairs=0)
+    text = status_markdown(dataclasses.replace(snap, layers={"compass": none}))
+    assert "Feature compass:** no measurement (0 pairs of 55 tracked, 210 features)" in text
 
 
 def test_status_shows_estop_and_bumpers(assembly) -> None:
