@@ -172,13 +172,6 @@ def stereo_features(
     )
 
 
-def _columns(
-    head: TrinocularHead, pts: NDArray[np.float64]
-) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
-    uv, front = head.intrinsics.project(head.reference.from_robot(pts))
-    return uv, front
-
-
 def _consensus(eps: NDArray[np.float64], tol: float) -> NDArray[np.float64] | None:
     """The values within ``tol`` of the value with most others within ``tol``
     (ties: the first in sorted order); None when there are none."""
@@ -191,18 +184,21 @@ def _consensus(eps: NDArray[np.float64], tol: float) -> NDArray[np.float64] | No
     return s[lo[i] : hi[i]]
 
 
-def _project_columns(
-    head: TrinocularHead, pts: NDArray[np.float64], step: NDArray[np.float64]
+def _project(
+    head: TrinocularHead, pts: NDArray[np.float64], motion: SE2
+) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
+    """Pixels (N, 2) at which points ``pts`` (N, 3) of the key view's robot frame
+    appear after the robot moved by ``motion`` (its pose in that frame), and
+    which lie in front of the camera."""
+    moved = np.column_stack([motion.apply_inverse(pts[:, :2]), pts[:, 2]])
+    return head.intrinsics.project(head.reference.from_robot(moved))
+
+
+def _columns_after(
+    head: TrinocularHead, pts: NDArray[np.float64], x: NDArray[np.float64]
 ) -> NDArray[np.float64]:
-    """Columns (N,) at which points ``pts`` (N, 3) of the key view's robot frame
-    appear after the robot moved by ``step`` = (x, y, theta) (its pose in that frame)."""
-    c, s = math.cos(step[2]), math.sin(step[2])
-    dx, dy = pts[:, 0] - step[0], pts[:, 1] - step[1]
-    moved = np.column_stack([c * dx + s * dy, -s * dx + c * dy, pts[:, 2]])
-    opt = head.reference.from_robot(moved)
-    k = head.intrinsics
-    with np.errstate(divide="ignore", invalid="ignore"):
-        return k.cx + k.fx * opt[:, 0] / opt[:, 2]
+    """Columns (N,) of :func:`_project` for the motion ``x`` = (x, y, theta)."""
+    return _project(head, pts, SE2(float(x[0]), float(x[1]), float(x[2])))[0][:, 0]
 
 
 def refine_motion(
@@ -226,13 +222,13 @@ def refine_motion(
     w_px = 1.0 / pixel_sigma**2
     h = np.array([1e-4, 1e-4, 1e-5])
     cov = np.diag([sigma_t**2, sigma_t**2, math.inf])
-    r = _project_columns(head, pts, x) - u_obs
+    r = _columns_after(head, pts, x) - u_obs
     for _ in range(iterations):
         jac = np.empty((pts.shape[0], 3))
         for i in range(3):
             xi = x.copy()
             xi[i] += h[i]
-            jac[:, i] = (_project_columns(head, pts, xi) - u_obs - r) / h[i]
+            jac[:, i] = (_columns_after(head, pts, xi) - u_obs - r) / h[i]
         a = np.abs(r) / (2.0 * pixel_sigma)
         w = w_px * np.where(a <= 1.0, 1.0, 1.0 / np.maximum(a, 1e-12))
         info = jac.T @ (jac * w[:, None]) + prior
@@ -243,7 +239,7 @@ def refine_motion(
         except np.linalg.LinAlgError:
             break
         x = x + delta
-        r = _project_columns(head, pts, x) - u_obs
+        r = _columns_after(head, pts, x) - u_obs
         if float(np.max(np.abs(delta))) < 1e-7:
             break
     return x, cov, r
@@ -269,9 +265,7 @@ def feature_turn(
     """
     if len(key) == 0 or cur.all_uv.shape[0] == 0:
         return None, math.inf, 0, 0
-    moved = step.apply_inverse(key.points[:, :2])
-    p_now = np.column_stack([moved, key.points[:, 2]])
-    uv_pred, front = _columns(head, p_now)
+    uv_pred, front = _project(head, key.points, step)
     k = head.intrinsics
     window = max(math.radians(cfg.min_window_deg), cfg.window_sigmas * math.sqrt(var_odo))
     reach = cfg.track_window_px + k.fx * math.tan(min(window, 1.0))
@@ -282,7 +276,7 @@ def feature_turn(
     has = j >= 0
     tracked = int(np.count_nonzero(has))
     cam = head.reference.mount.position[:2]
-    far = np.linalg.norm(p_now[:, :2] - cam, axis=1) >= cfg.min_range
+    far = np.linalg.norm(step.apply_inverse(key.points[:, :2]) - cam, axis=1) >= cfg.min_range
     use = np.flatnonzero(has & far)
     if use.size < cfg.min_pairs:
         return None, math.inf, 0, tracked
@@ -306,7 +300,7 @@ def feature_turn(
     )
     # Every tracked pair that the refined motion explains joins the final fit.
     every = np.flatnonzero(has)
-    res = _project_columns(head, key.points[every], x) - cur.all_uv[j[every], 0]
+    res = _columns_after(head, key.points[every], x) - cur.all_uv[j[every], 0]
     final = every[np.abs(res) <= cfg.inlier_px]
     if final.size < cfg.min_pairs:
         return None, math.inf, int(final.size), tracked

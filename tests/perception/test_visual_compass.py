@@ -94,9 +94,9 @@ def test_refine_motion_recovers_a_known_motion(head: TrinocularHead) -> None:
         [rng.uniform(1.5, 6.0, 80), rng.uniform(-3.0, 3.0, 80), rng.uniform(0.3, 2.0, 80)]
     )
     truth = np.array([0.31, -0.04, math.radians(7.0)])
-    from robot.perception.visual_compass import _project_columns
+    from robot.perception.visual_compass import _columns_after
 
-    u = _project_columns(head, pts, truth)
+    u = _columns_after(head, pts, truth)
     odo = SE2(0.30, -0.03, math.radians(5.0))  # 1 cm off each way, 2 degrees
     x, cov, res = refine_motion(pts, u, odo, 0.02, head, 0.7)
     # The odometry's translation is the prior: the data pull it to within a millimetre.
