@@ -68,9 +68,11 @@ cell flips within a few readings when an obstacle appears or leaves.
 Obstacles are the cells above ``occupied_threshold``, free space the cells
 below ``free_threshold``; the rest is unknown.
 
-Vectorised: the seen region of a reading is one polygon filled with
-``cv2.fillPoly`` and eroded by one cell; the uncertainty regions are sampled
-at half-cell steps along every column in one array operation. The grid grows
+Fast: the seen region of a reading is one polygon filled with
+``cv2.fillPoly`` and eroded by one cell; the column rules and the sampling of
+the uncertainty regions (at half-cell steps along every column with an
+obstacle) are compiled loops (:func:`_k_column_ends`, :func:`_k_hit_band`)
+whose numpy twins give identical results where numba is missing. The grid grows
 in steps (``grow_margin``) when a reading reaches beyond it, up to
 ``max_size``; its origin always lies on a multiple of the resolution, so its
 cells line up with any grid of that resolution anchored at the frame origin.
@@ -96,6 +98,8 @@ from robot.core.config import OccupancyConfig
 from robot.core.errors import MapError, check_stage_input, check_stage_time
 from robot.core.geometry import SE2
 from robot.core.gridmap import FREE, OCCUPIED, UNKNOWN, GridMap, load_ros_map, save_ros_map
+from robot.core.jit import AVAILABLE as JIT_AVAILABLE
+from robot.core.jit import jit, normal_cdf
 from robot.mapping.scan_match import (
     MatchResult,
     covariance_floor,
@@ -113,6 +117,8 @@ _ROS_OCCUPIED = 0.65
 """occupied_thresh of the saved ROS map."""
 _ROS_FREE = 0.196
 """free_thresh of the saved ROS map."""
+_CDF_ZERO = -9.0
+"""Below this the normal CDF is under 1e-18: taken as 0 (compiled kernels skip it)."""
 
 
 def logit(p: float) -> float:
@@ -410,34 +416,50 @@ class Reading:
     """(i1 - i0, j1 - j0) log-odds change per cell (0 = untouched)."""
 
 
-def rasterise(
-    radial: RadialMap,
-    pose: SE2,
-    origin: tuple[float, float],
-    resolution: float,
-    fb: float,
-    cfg: OccupancyConfig,
-    near: float,
-) -> Reading | None:
-    """The log-odds change a radial map at ``pose`` makes to a grid anchored at ``origin``.
+def column_ends(
+    radial: RadialMap, fb: float, cfg: OccupancyConfig, near: float
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], NDArray[np.bool_]]:
+    """Per column of ``radial``: ``(r, sigma, end, hit)``, each (W,).
 
-    ``fb`` is fx * baseline_right (px m), ``near`` the distance from the camera
-    where the free rays start (m). Returns None when the reading holds nothing.
-
-    The seen region is one polygon: from the near limit out to each column's
-    expected obstacle (or, without one, to its free extent less ``hit_sigmas``
-    sigmas; never beyond ``max_range``). A cell is freed only when all of it
-    lies inside (the polygon's mask eroded by one cell). Along each column
-    with an obstacle :func:`ray_logodds` is sampled every half cell from
-    ``hit_sigmas`` sigmas before the obstacle to ``obstacle_depth`` behind
-    it, each sample judged at the far side of its cell; a cell takes its
-    largest sample, and negative samples apply only inside the freed region.
-    Changes weaker than ``min_evidence`` are dropped.
+    ``r`` is the expected obstacle range (m, inf = none), ``sigma`` the range
+    uncertainty of the column's extent (m), ``end`` where its free ray ends
+    (m from the camera, at least ``near``) and ``hit`` whether it adds
+    obstacle evidence (an obstacle within ``max_range``, neither mixed beyond
+    an occluding edge nor in a left rim's occlusion band). See
+    :func:`rasterise` and the module docstring for the rules.
     """
-    res = float(resolution)
-    o = pose.apply(radial.origin)
-    ang = radial.bearing + pose.theta
-    c, s = np.cos(ang), np.sin(ang)
+    if JIT_AVAILABLE:
+        w = radial.width
+        r, sigma, end = np.empty(w), np.empty(w), np.empty(w)
+        hit = np.empty(w, dtype=np.bool_)
+        _k_column_ends(
+            np.ascontiguousarray(radial.range, dtype=np.float64),
+            np.ascontiguousarray(radial.free_range, dtype=np.float64),
+            float(radial.max_range),
+            fb,
+            near,
+            cfg.range_bias,
+            cfg.min_range_sigma,
+            cfg.disparity_sigma,
+            cfg.hit_sigmas,
+            cfg.max_range,
+            cfg.edge_columns,
+            cfg.edge_jump,
+            cfg.occlusion_columns,
+            cfg.occlusion_spread,
+            r,
+            sigma,
+            end,
+            hit,
+        )
+        return r, sigma, end, hit
+    return column_ends_numpy(radial, fb, cfg, near)
+
+
+def column_ends_numpy(
+    radial: RadialMap, fb: float, cfg: OccupancyConfig, near: float
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], NDArray[np.bool_]]:
+    """:func:`column_ends` in numpy (where numba is missing; the tests' reference)."""
     has = np.isfinite(radial.range)
     r = np.where(has, expected_range(np.where(has, radial.range, 1.0), fb, cfg.range_bias), np.inf)
     has &= np.isfinite(r)
@@ -478,22 +500,269 @@ def rasterise(
     end = np.maximum(end, near)
     end[~np.isfinite(end)] = near
 
-    hc = np.flatnonzero(has & ~mixed)
-    hx = hy = hv = np.zeros(0)
+    return r, sigma, end, has & ~mixed
+
+
+@jit
+def _k_column_ends(
+    rng: NDArray[np.float64],
+    free_range: NDArray[np.float64],
+    radial_max: float,
+    fb: float,
+    near: float,
+    bias: float,
+    min_sigma: float,
+    disparity_sigma: float,
+    hit_sigmas: float,
+    max_range: float,
+    edge_columns: int,
+    edge_jump: float,
+    occlusion_columns: int,
+    occlusion_spread: float,
+    r: NDArray[np.float64],
+    sigma: NDArray[np.float64],
+    end: NDArray[np.float64],
+    hit: NDArray[np.bool_],
+) -> None:
+    """:func:`column_ends_numpy`, column by column, into ``r``, ``sigma``, ``end``, ``hit``."""
+    w = rng.shape[0]
+    has = np.zeros(w, dtype=np.bool_)
+    mixed = np.zeros(w, dtype=np.bool_)
+    for k in range(w):
+        rk = math.inf
+        if math.isfinite(rng[k]):
+            d = fb / rng[k] - bias
+            if d > 0:
+                rk = fb / d
+        has[k] = math.isfinite(rk)
+        r[k] = rk
+        extent = rk if has[k] else free_range[k]
+        sigma[k] = math.hypot(min_sigma, extent * extent / fb * disparity_sigma)
+        e = rk if has[k] else extent - hit_sigmas * sigma[k]
+        if extent > max_range:
+            e = min(extent - hit_sigmas * sigma[k], max_range)
+            has[k] = False
+        if not has[k] and free_range[k] >= radial_max - hit_sigmas * sigma[k]:
+            e = min(free_range[k], max_range)
+        end[k] = e
+    # Mixed columns just beyond an occluding edge: free up to the occluder.
+    for k in range(w):
+        if not has[k]:
+            continue
+        occluder = math.inf
+        for m in range(max(0, k - edge_columns), min(w, k + edge_columns + 1)):
+            if m != k and has[m] and r[m] < occluder:
+                occluder = r[m]
+        if r[k] - occluder > edge_jump:
+            mixed[k] = True
+            o_sigma = math.hypot(min_sigma, occluder * occluder / fb * disparity_sigma)
+            end[k] = occluder - hit_sigmas * o_sigma
+    # Left rims (left_rim), taken among the columns not mixed.
+    if occlusion_columns > 0 and w >= 3:
+        rf = np.empty(w)
+        for k in range(w):
+            rf[k] = min(r[k], max_range) if has[k] else max_range
+        rim = np.zeros(w, dtype=np.bool_)
+        before = False
+        for e in range(w):
+            left = -math.inf
+            for m in range(max(0, e - _RIM_LOOKBACK), e):
+                left = max(left, rf[m])
+            cand = has[e] and left - rf[e] > edge_jump
+            if cand and not before:
+                fg = rf[e]
+                for m in range(e + 1, min(w, e + _RIM_LOOKBACK + 1)):
+                    fg = min(fg, rf[m])
+                band = min(
+                    occlusion_columns, int(math.ceil(occlusion_spread * (fb / fg - fb / left)))
+                )
+                beyond = e + band
+                if beyond < w and has[beyond] and abs(r[beyond] - fg) <= edge_jump:
+                    for m in range(e, beyond):
+                        rim[m] = True
+            before = cand
+        for k in range(w):
+            if rim[k] and has[k] and not mixed[k]:
+                end[k] = r[k] - hit_sigmas * sigma[k]
+                mixed[k] = True
+    for k in range(w):
+        if not math.isfinite(end[k]) or end[k] < near:
+            end[k] = near
+        hit[k] = has[k] and not mixed[k]
+
+
+@dataclass(frozen=True)
+class _HitRays:
+    """The columns of a reading with an obstacle, for sampling their uncertainty regions."""
+
+    ox: float
+    """Camera position x, grid frame, m."""
+    oy: float
+    """Camera position y, grid frame, m."""
+    c: NDArray[np.float64]
+    """(K,) cosine of each ray's bearing, grid frame."""
+    s: NDArray[np.float64]
+    """(K,) sine of each ray's bearing."""
+    r: NDArray[np.float64]
+    """(K,) expected obstacle range, m."""
+    sigma: NDArray[np.float64]
+    """(K,) its uncertainty (1 sigma), m."""
+    lo: NDArray[np.float64]
+    """(K,) where each ray's samples start, m from the camera."""
+    hi: NDArray[np.float64]
+    """(K,) where they end, m."""
+    weight: NDArray[np.float64]
+    """(K,) factor on each ray's obstacle (positive) evidence."""
+    samples: int
+    """Samples per ray, evenly spaced from lo to hi (at most half a cell apart)."""
+
+    def kernel_args(self) -> tuple[object, ...]:
+        return (
+            self.ox,
+            self.oy,
+            self.c,
+            self.s,
+            self.r,
+            self.sigma,
+            self.lo,
+            self.hi,
+            self.weight,
+            self.samples,
+        )
+
+
+def hit_band_numpy(
+    hits: _HitRays,
+    res: float,
+    origin: tuple[float, float],
+    corner: tuple[int, int],
+    cfg: OccupancyConfig,
+    band: NDArray[np.float32],
+) -> None:
+    """Raise each cell of ``band`` (the reading's window, its first cell at grid
+    cell ``corner`` = (i0, j0) of a grid anchored at ``origin``) to the largest
+    :func:`ray_logodds` change of the hit rays' samples falling in it, each
+    sample judged at the far side of its cell (numpy; :func:`_k_hit_band`
+    computes the same one sample at a time)."""
+    u = np.linspace(0.0, 1.0, hits.samples)
+    dist = hits.lo[:, None] + (hits.hi - hits.lo)[:, None] * u[None, :]
+    hx = (hits.ox + dist * hits.c[:, None]).ravel()
+    hy = (hits.oy + dist * hits.s[:, None]).ravel()
+    reach = 0.5 * res * (np.abs(hits.c) + np.abs(hits.s))
+    value = ray_logodds(dist + reach[:, None], hits.r[:, None], hits.sigma[:, None], cfg)
+    value = np.where(value > 0.0, value * hits.weight[:, None], value)
+    value[np.abs(value) < cfg.min_evidence] = 0.0
+    hj = np.rint((hx - origin[0]) / res - 0.5).astype(np.int64) - corner[1]
+    hi = np.rint((hy - origin[1]) / res - 0.5).astype(np.int64) - corner[0]
+    np.maximum.at(band.ravel(), hi * band.shape[1] + hj, value.ravel().astype(np.float32))
+
+
+@jit
+def _k_hit_band(
+    ox: float,
+    oy: float,
+    c: NDArray[np.float64],
+    s: NDArray[np.float64],
+    r: NDArray[np.float64],
+    sigma: NDArray[np.float64],
+    lo: NDArray[np.float64],
+    hi: NDArray[np.float64],
+    weight: NDArray[np.float64],
+    samples: int,
+    res: float,
+    origin_x: float,
+    origin_y: float,
+    i0: int,
+    j0: int,
+    depth: float,
+    hit_logodds: float,
+    miss_logodds: float,
+    min_evidence: float,
+    band: NDArray[np.float32],
+) -> None:
+    """:func:`hit_band_numpy`, one sample at a time (no (K, samples) temporaries)."""
+    p_miss = 1.0 / (1.0 + math.exp(miss_logodds))
+    step = 1.0 / (samples - 1) if samples > 1 else 0.0
+    for k in range(c.shape[0]):
+        span = hi[k] - lo[k]
+        reach = 0.5 * res * (abs(c[k]) + abs(s[k]))
+        for m in range(samples):
+            u = 1.0 if m == samples - 1 and samples > 1 else m * step
+            d = lo[k] + span * u
+            z = (d + reach - r[k]) / sigma[k]
+            q = normal_cdf(z)
+            behind = z - depth / sigma[k]
+            if behind > _CDF_ZERO:
+                q -= 0.5 * normal_cdf(behind)
+            if q < 0.5:
+                p = 0.5 + (q - 0.5) * (1.0 - 2.0 * p_miss)
+                v = math.log(p / (1.0 - p))
+            else:
+                qc = min(max(q, 1e-9), 1.0 - 1e-9)
+                v = min(math.log(qc / (1.0 - qc)), hit_logodds)
+                if v > 0.0:
+                    v *= weight[k]
+            if abs(v) < min_evidence:
+                v = 0.0
+            j = int(np.rint((ox + d * c[k] - origin_x) / res - 0.5)) - j0
+            i = int(np.rint((oy + d * s[k] - origin_y) / res - 0.5)) - i0
+            f = np.float32(v)
+            if f > band[i, j]:
+                band[i, j] = f
+
+
+def rasterise(
+    radial: RadialMap,
+    pose: SE2,
+    origin: tuple[float, float],
+    resolution: float,
+    fb: float,
+    cfg: OccupancyConfig,
+    near: float,
+) -> Reading | None:
+    """The log-odds change a radial map at ``pose`` makes to a grid anchored at ``origin``.
+
+    ``fb`` is fx * baseline_right (px m), ``near`` the distance from the camera
+    where the free rays start (m). Returns None when the reading holds nothing.
+
+    The seen region is one polygon: from the near limit out to each column's
+    expected obstacle (or, without one, to its free extent less ``hit_sigmas``
+    sigmas; never beyond ``max_range``). A cell is freed only when all of it
+    lies inside (the polygon's mask eroded by one cell). Along each column
+    with an obstacle :func:`ray_logodds` is sampled every half cell from
+    ``hit_sigmas`` sigmas before the obstacle to ``obstacle_depth`` behind
+    it, each sample judged at the far side of its cell; a cell takes its
+    largest sample, and negative samples apply only inside the freed region.
+    Changes weaker than ``min_evidence`` are dropped.
+    """
+    res = float(resolution)
+    o = pose.apply(radial.origin)
+    ang = radial.bearing + pose.theta
+    c, s = np.cos(ang), np.sin(ang)
+    r, sigma, end, hit = column_ends(radial, fb, cfg, near)
+
+    hc = np.flatnonzero(hit)
+    hits: _HitRays | None = None
+    hx = hy = np.zeros(0)
     if hc.size:
         lo = np.maximum(r[hc] - cfg.hit_sigmas * sigma[hc], 0.0)
         hi = r[hc] + cfg.obstacle_depth
-        n = int(math.ceil(float((hi - lo).max()) / (0.5 * res))) + 1
-        u = np.linspace(0.0, 1.0, n)
-        dist = lo[:, None] + (hi - lo)[:, None] * u[None, :]
-        hx = (o[0] + dist * c[hc, None]).ravel()
-        hy = (o[1] + dist * s[hc, None]).ravel()
-        reach = 0.5 * res * (np.abs(c[hc]) + np.abs(s[hc]))
-        value = ray_logodds(dist + reach[:, None], r[hc, None], sigma[hc, None], cfg)
-        weight = np.minimum(1.0, (cfg.hit_full_range / r[hc]) ** 2)
-        value = np.where(value > 0.0, value * weight[:, None], value)
-        value[np.abs(value) < cfg.min_evidence] = 0.0
-        hv = value.ravel()
+        hits = _HitRays(
+            ox=float(o[0]),
+            oy=float(o[1]),
+            c=c[hc],
+            s=s[hc],
+            r=r[hc],
+            sigma=sigma[hc],
+            lo=lo,
+            hi=hi,
+            weight=np.minimum(1.0, (cfg.hit_full_range / r[hc]) ** 2),
+            samples=int(math.ceil(float((hi - lo).max()) / (0.5 * res))) + 1,
+        )
+        # The samples of a ray lie between its two ends: they bound the window.
+        far = lo + (hi - lo)
+        hx = np.concatenate([o[0] + lo * hits.c, o[0] + far * hits.c])
+        hy = np.concatenate([o[1] + lo * hits.s, o[1] + far * hits.s])
 
     free_any = math.isfinite(near) and bool(np.any(end > near))
     if not hc.size and not free_any:
@@ -518,11 +787,24 @@ def rasterise(
         cv2.fillPoly(seen, [pts], 1, lineType=cv2.LINE_8, shift=_SHIFT)
     free = cv2.erode(seen, _CELL_NEIGHBOURS).view(bool)
     delta = np.where(free, np.float32(-cfg.miss_logodds), np.float32(0.0))
-    if hc.size:
-        hj = np.rint(gx[px.size :]).astype(np.int64) - j0
-        hi_ = np.rint(gy[px.size :]).astype(np.int64) - i0
+    if hits is not None:
         band = np.full(shape, -np.inf, dtype=np.float32)
-        np.maximum.at(band.ravel(), hi_ * shape[1] + hj, hv.astype(np.float32))
+        if JIT_AVAILABLE:
+            _k_hit_band(
+                *hits.kernel_args(),
+                res,
+                origin[0],
+                origin[1],
+                i0,
+                j0,
+                cfg.obstacle_depth,
+                cfg.hit_logodds,
+                cfg.miss_logodds,
+                cfg.min_evidence,
+                band,
+            )
+        else:
+            hit_band_numpy(hits, res, origin, (i0, j0), cfg, band)
         use = (band > 0) | (free & (band > -np.inf))
         delta[use] = band[use]
     return Reading((i0, i1, j0, j1), delta.astype(np.float32, copy=False))

@@ -33,7 +33,7 @@ from scipy.special import ndtr
 
 from robot.core.config import EdgeConfig
 from robot.core.jit import AVAILABLE as JIT_AVAILABLE
-from robot.core.jit import jit, jit_inline
+from robot.core.jit import jit, normal_cdf
 
 WINDOW = 5
 """Width of the edge appearance model's window, pixels (the paper's 5 x 1)."""
@@ -42,7 +42,6 @@ _ONES5 = np.ones(WINDOW)
 _MEAN5 = _ONES5 / WINDOW
 _RAMP = np.arange(-_HALF, _HALF + 1, dtype=np.float64)
 _INV_SQRT_2PI = 1.0 / math.sqrt(2.0 * math.pi)
-_SQRT1_2 = math.sqrt(0.5)
 _RAMP_SS = float(_RAMP @ _RAMP)
 
 
@@ -267,16 +266,6 @@ def fit_edges_numpy(
     return p, a, b, fit, sigma, step_gain, ok
 
 
-@jit_inline
-def _ndtr(x: float) -> float:
-    """The standard normal CDF, as scipy.special.ndtr computes it."""
-    z = x * _SQRT1_2
-    if abs(z) < _SQRT1_2:
-        return 0.5 + 0.5 * math.erf(z)
-    y = 0.5 * math.erfc(abs(z))
-    return 1.0 - y if z > 0.0 else y
-
-
 @jit
 def _k_fit_edges(
     line: NDArray[np.float64],
@@ -324,7 +313,7 @@ def _k_fit_edges(
         for it in range(iterations + 1):
             for i in range(WINDOW + 1):
                 zb = (i - _HALF - 0.5 + (cols - p)) / s
-                cdf[i] = _ndtr(zb)
+                cdf[i] = normal_cdf(zb)
                 g[i] = zb * cdf[i] + _INV_SQRT_2PI * math.exp(-0.5 * zb * zb)
             st_mean = 0.0
             for i in range(WINDOW):

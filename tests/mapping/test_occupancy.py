@@ -483,3 +483,54 @@ def test_a_head_that_cannot_see_the_floor_claims_no_free_space(cfg, head) -> Non
     assert mapper.near == math.inf
     grid = run(mapper, fan(3.0), 5)
     assert grid.free.sum() == 0 and grid.occupied[cell(grid, 3.02, 0.0)]
+
+
+def random_scene(rng: np.random.Generator, n: int = 320) -> RadialMap:
+    """A radial map with gaps, occluding edges, left rims, far and range-limit columns."""
+    r = rng.uniform(0.3, 7.0, n)
+    r[rng.random(n) < 0.2] = np.inf
+    for _ in range(6):  # objects: runs of one range
+        a = int(rng.integers(0, n))
+        r[a : a + int(rng.integers(1, 30))] = rng.uniform(0.4, 6.0)
+    free = np.where(np.isfinite(r), r, rng.choice([rng.uniform(0.2, 8.0), 6.0]))
+    free = np.minimum(free, rng.uniform(0.0, 9.0, n))
+    return dataclasses.replace(fan(r, free, half_deg=30.0, n=n), free_range=free)
+
+
+@pytest.mark.parametrize("near", [0.0, 0.62, math.inf])
+def test_compiled_column_rules_equal_the_numpy_ones(cfg, head, near, monkeypatch) -> None:
+    import robot.mapping.occupancy as occ
+
+    fb = OccupancyMapper(cfg, head).fb
+    rng = np.random.default_rng(7)
+    for _ in range(150):
+        radial = random_scene(rng)
+        with np.errstate(invalid="ignore"):
+            want = occ.column_ends_numpy(radial, fb, cfg, near)
+        monkeypatch.setattr(occ, "JIT_AVAILABLE", True)
+        got = occ.column_ends(radial, fb, cfg, near)
+        for name, a, b in zip(("r", "sigma", "end", "hit"), got, want, strict=True):
+            np.testing.assert_array_equal(a, b, err_msg=name)
+
+
+def test_compiled_rasterisation_equals_the_numpy_one(cfg, head, monkeypatch) -> None:
+    import robot.mapping.occupancy as occ
+
+    mapper = OccupancyMapper(cfg, head)
+    rng = np.random.default_rng(8)
+    touched = 0
+    for k in range(60):
+        radial = random_scene(rng)
+        pose = SE2(rng.uniform(-3, 3), rng.uniform(-3, 3), rng.uniform(-math.pi, math.pi))
+        args = (radial, pose, (-10.0, -10.0), cfg.resolution, mapper.fb, cfg, mapper.near)
+        monkeypatch.setattr(occ, "JIT_AVAILABLE", False)
+        with np.errstate(invalid="ignore"):
+            want = occ.rasterise(*args)
+        monkeypatch.setattr(occ, "JIT_AVAILABLE", True)
+        got = occ.rasterise(*args)
+        assert (got is None) == (want is None), k
+        if got is not None:
+            assert got.box == want.box
+            np.testing.assert_array_equal(got.delta, want.delta)
+            touched += int((got.delta > 0).sum())
+    assert touched > 1000  # the scenes do mark obstacles
