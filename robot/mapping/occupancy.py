@@ -592,7 +592,7 @@ def _k_column_ends(
 
 
 @dataclass(frozen=True)
-class _HitRays:
+class HitRays:
     """The columns of a reading with an obstacle, for sampling their uncertainty regions."""
 
     ox: float
@@ -632,7 +632,7 @@ class _HitRays:
 
 
 def hit_band_numpy(
-    hits: _HitRays,
+    hits: HitRays,
     res: float,
     origin: tuple[float, float],
     corner: tuple[int, int],
@@ -742,12 +742,12 @@ def rasterise(
     r, sigma, end, hit = column_ends(radial, fb, cfg, near)
 
     hc = np.flatnonzero(hit)
-    hits: _HitRays | None = None
+    hits: HitRays | None = None
     hx = hy = np.zeros(0)
     if hc.size:
         lo = np.maximum(r[hc] - cfg.hit_sigmas * sigma[hc], 0.0)
         hi = r[hc] + cfg.obstacle_depth
-        hits = _HitRays(
+        hits = HitRays(
             ox=float(o[0]),
             oy=float(o[1]),
             c=c[hc],
