@@ -6,11 +6,13 @@ has x forward, y left, z up; angles are counter-clockwise from +x.
 
 from __future__ import annotations
 
+import contextlib
 import math
 from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+from scipy.spatial import ConvexHull, QhullError
 
 
 def wrap_angle(angle: float) -> float:
@@ -165,3 +167,24 @@ def point_segment_distance(points: ArrayLike, a: ArrayLike, b: ArrayLike) -> NDA
     t = np.clip(np.sum((p - a_) * ab, axis=-1) / denom, 0.0, 1.0)
     closest = a_ + t[..., None] * ab
     return np.linalg.norm(p - closest, axis=-1)
+
+
+_HULL_MIN_POINTS = 32
+"""Below this many points the diameter is taken over all pairs (cheaper than a hull)."""
+
+
+def point_set_diameter(points: ArrayLike) -> float:
+    """Largest distance between two of the points (N, 2), m (0 for fewer than two).
+
+    The two farthest points are vertices of the convex hull, so only the
+    hull's vertices are compared: O(N log N) instead of all N^2 pairs.
+    """
+    p = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+    if p.shape[0] < 2:
+        return 0.0
+    if p.shape[0] >= _HULL_MIN_POINTS:
+        # All on one line (or one point) leaves no hull: every pair is cheap enough then.
+        with contextlib.suppress(QhullError):
+            p = p[ConvexHull(p).vertices]
+    d = p[:, None, :] - p[None, :, :]
+    return float(np.sqrt(np.max(np.sum(d * d, axis=-1))))

@@ -91,7 +91,7 @@ from numpy.typing import NDArray
 from robot.core.camera import TrinocularHead
 from robot.core.config import WallModelConfig
 from robot.core.errors import check_stage_input, check_stage_time
-from robot.core.geometry import SE2, wrap_angle
+from robot.core.geometry import SE2, point_set_diameter, wrap_angle
 from robot.mapping.edge_landmarks import EdgeLandmarks, EdgeObservations, point_covariance
 from robot.perception.edge_stereo import EdgeMatches
 from robot.perception.visual_compass import CompassTurn
@@ -1554,8 +1554,7 @@ class WallMapper:
         agree = views[np.abs(rel) <= 3.0 * np.sqrt(views[:, 1]), 2:4]
         if agree.shape[0] < 2:
             return self.cfg.direction_min_spread <= 0.0
-        spread = float(np.max(np.linalg.norm(agree[:, None, :] - agree[None, :, :], axis=2)))
-        return spread >= self.cfg.direction_min_spread
+        return point_set_diameter(agree) >= self.cfg.direction_min_spread
 
     def _freeze_direction(self, direction: float) -> None:
         self._direction = direction

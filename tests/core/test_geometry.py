@@ -12,6 +12,7 @@ from hypothesis import strategies as st
 from robot.core.geometry import (
     SE2,
     point_segment_distance,
+    point_set_diameter,
     points_in_polygon,
     polygon_area,
     wrap_angle,
@@ -90,3 +91,14 @@ def test_point_segment_distance_property(x: float, y: float) -> None:
     d = point_segment_distance([[x, y]], [[0.0, 0.0]], [[1.0, 0.0]])[0, 0]
     ref = math.hypot(x - min(max(x, 0.0), 1.0), y)
     assert d == pytest.approx(ref, abs=1e-9)
+
+
+@given(st.lists(st.tuples(coord, coord), min_size=0, max_size=120), st.booleans())
+def test_diameter_is_the_largest_pairwise_distance(pts, on_a_line) -> None:
+    p = np.array(pts, dtype=np.float64).reshape(-1, 2)
+    if on_a_line:  # degenerate for the hull: every point on one line
+        p[:, 1] = 0.5 * p[:, 0]
+    want = 0.0
+    if p.shape[0] >= 2:
+        want = float(np.max(np.linalg.norm(p[:, None] - p[None, :], axis=-1)))
+    assert point_set_diameter(p) == pytest.approx(want, rel=1e-12, abs=1e-12)
