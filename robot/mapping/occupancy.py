@@ -117,8 +117,6 @@ _ROS_OCCUPIED = 0.65
 """occupied_thresh of the saved ROS map."""
 _ROS_FREE = 0.196
 """free_thresh of the saved ROS map."""
-_CDF_ZERO = -9.0
-"""Below this the normal CDF is under 1e-18: taken as 0 (compiled kernels skip it)."""
 
 
 def logit(p: float) -> float:
@@ -690,10 +688,7 @@ def _k_hit_band(
             u = 1.0 if m == samples - 1 and samples > 1 else m * step
             d = lo[k] + span * u
             z = (d + reach - r[k]) / sigma[k]
-            q = normal_cdf(z)
-            behind = z - depth / sigma[k]
-            if behind > _CDF_ZERO:
-                q -= 0.5 * normal_cdf(behind)
+            q = normal_cdf(z) - 0.5 * normal_cdf(z - depth / sigma[k])
             if q < 0.5:
                 p = 0.5 + (q - 0.5) * (1.0 - 2.0 * p_miss)
                 v = math.log(p / (1.0 - p))
