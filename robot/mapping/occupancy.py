@@ -614,19 +614,45 @@ class HitRays:
     samples: int
     """Samples per ray, evenly spaced from lo to hi (at most half a cell apart)."""
 
-    def kernel_args(self) -> tuple[object, ...]:
-        return (
-            self.ox,
-            self.oy,
-            self.c,
-            self.s,
-            self.r,
-            self.sigma,
-            self.lo,
-            self.hi,
-            self.weight,
-            self.samples,
+
+def hit_band(
+    hits: HitRays,
+    res: float,
+    origin: tuple[float, float],
+    corner: tuple[int, int],
+    shape: tuple[int, int],
+    cfg: OccupancyConfig,
+) -> NDArray[np.float32]:
+    """``shape`` window (its first cell at grid cell ``corner`` = (i0, j0) of a
+    grid anchored at ``origin``): each cell's largest :func:`ray_logodds` change
+    among the hit rays' samples in it, -inf where none falls."""
+    band = np.full(shape, -np.inf, dtype=np.float32)
+    if JIT_AVAILABLE:
+        _k_hit_band(
+            hits.ox,
+            hits.oy,
+            hits.c,
+            hits.s,
+            hits.r,
+            hits.sigma,
+            hits.lo,
+            hits.hi,
+            hits.weight,
+            hits.samples,
+            res,
+            origin[0],
+            origin[1],
+            corner[0],
+            corner[1],
+            cfg.obstacle_depth,
+            cfg.hit_logodds,
+            cfg.miss_logodds,
+            cfg.min_evidence,
+            band,
         )
+    else:
+        hit_band_numpy(hits, res, origin, corner, cfg, band)
+    return band
 
 
 def hit_band_numpy(
@@ -637,11 +663,9 @@ def hit_band_numpy(
     cfg: OccupancyConfig,
     band: NDArray[np.float32],
 ) -> None:
-    """Raise each cell of ``band`` (the reading's window, its first cell at grid
-    cell ``corner`` = (i0, j0) of a grid anchored at ``origin``) to the largest
-    :func:`ray_logodds` change of the hit rays' samples falling in it, each
-    sample judged at the far side of its cell (numpy; :func:`_k_hit_band`
-    computes the same one sample at a time)."""
+    """:func:`hit_band` in numpy, raising the cells of ``band`` in place, each
+    sample judged at the far side of its cell (where numba is missing; the
+    tests' reference; :func:`_k_hit_band` computes the same one sample at a time)."""
     u = np.linspace(0.0, 1.0, hits.samples)
     dist = hits.lo[:, None] + (hits.hi - hits.lo)[:, None] * u[None, :]
     hx = (hits.ox + dist * hits.c[:, None]).ravel()
@@ -783,23 +807,7 @@ def rasterise(
     free = cv2.erode(seen, _CELL_NEIGHBOURS).view(bool)
     delta = np.where(free, np.float32(-cfg.miss_logodds), np.float32(0.0))
     if hits is not None:
-        band = np.full(shape, -np.inf, dtype=np.float32)
-        if JIT_AVAILABLE:
-            _k_hit_band(
-                *hits.kernel_args(),
-                res,
-                origin[0],
-                origin[1],
-                i0,
-                j0,
-                cfg.obstacle_depth,
-                cfg.hit_logodds,
-                cfg.miss_logodds,
-                cfg.min_evidence,
-                band,
-            )
-        else:
-            hit_band_numpy(hits, res, origin, (i0, j0), cfg, band)
+        band = hit_band(hits, res, origin, (i0, j0), shape, cfg)
         use = (band > 0) | (free & (band > -np.inf))
         delta[use] = band[use]
     return Reading((i0, i1, j0, j1), delta.astype(np.float32, copy=False))
